@@ -1,0 +1,1 @@
+"""MJCF assets, installed as the package ``sim.models``."""

@@ -1,0 +1,1 @@
+"""Subcommands of ``rover-mission``; each module has ``register(subparsers)``."""
