@@ -1,0 +1,170 @@
+"""Mission configuration: requirement, band, footprints, objective, optimiser, SA schedule.
+
+Defaults are the paper's values. A TOML file overrides any of them::
+
+    requirement_m = 550.0
+    optimizer = "field"          # field | sa | exhaustive
+    objective = "at-least"       # at-least | deviation
+    [band]
+    inner_m = 250.0
+    outer_m = 750.0
+    candidates = 10000
+    [lander]
+    diameter_m = 50.0
+    [rover]
+    width_m = 1.0
+    [sa]
+    iterations = 100
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from planner.errors import InputError
+
+OPTIMIZERS = ("field", "sa", "exhaustive")
+OBJECTIVES = ("at-least", "deviation")
+
+
+@dataclass(frozen=True)
+class BandConfig:
+    """Landing-zone candidate band around the pit centre (the paper: 250-750 m, 10,000)."""
+
+    inner_m: float = 250.0
+    outer_m: float = 750.0
+    candidates: int = 10_000
+
+
+@dataclass(frozen=True)
+class LanderConfig:
+    diameter_m: float = 50.0  # the paper's LZ circle
+
+
+@dataclass(frozen=True)
+class RoverConfig:
+    """Rover footprint for its configuration space. ``margin_m`` pads it for orbital-map error;
+    ``goal_standoff_m`` keeps the goal that far back from the detected pit edge (walls are
+    near-vertical and the detected outline is only as good as the shadows)."""
+
+    width_m: float = 1.0
+    margin_m: float = 0.5
+    footprint: str = "square"
+    goal_standoff_m: float = 3.0
+
+
+@dataclass(frozen=True)
+class SAConfig:
+    """Simulated annealing schedule: ``T_i = cooling * T_(i-1)``, energies in metres.
+
+    ``step_m`` is the standard deviation of the successor's displacement at ``T0``; it shrinks
+    in proportion to ``T`` (never below ``min_step_m``), so the search is global early and local
+    late, as the paper describes.
+    """
+
+    iterations: int = 100
+    t0_m: float = 40.0
+    cooling: float = 0.95
+    step_m: float = 200.0
+    min_step_m: float = 3.0
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    requirement_m: float = 550.0  # the ConOps traverse (GLXP asked 500 m)
+    objective: str = "at-least"
+    optimizer: str = "field"
+    # at-least plans for requirement + margin, so that a follower cutting corners still drives
+    # the requirement; 0 gives the bare requirement.
+    length_margin_m: float = 5.0
+    band: BandConfig = field(default_factory=BandConfig)
+    lander: LanderConfig = field(default_factory=LanderConfig)
+    rover: RoverConfig = field(default_factory=RoverConfig)
+    sa: SAConfig = field(default_factory=SAConfig)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def replace(self, **changes: Any) -> MissionConfig:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def validate(cfg: MissionConfig) -> None:
+    def need(ok: bool, what: str) -> None:
+        if not ok:
+            raise InputError(f"mission config: {what}")
+
+    need(cfg.optimizer in OPTIMIZERS, f"optimizer must be one of {', '.join(OPTIMIZERS)}, "
+         f"got {cfg.optimizer!r}")
+    need(cfg.objective in OBJECTIVES, f"objective must be one of {', '.join(OBJECTIVES)}, "
+         f"got {cfg.objective!r}")
+    need(cfg.requirement_m > 0, f"requirement_m must be > 0, got {cfg.requirement_m}")
+    need(cfg.length_margin_m >= 0, f"length_margin_m must be >= 0, got {cfg.length_margin_m}")
+    need(0 <= cfg.band.inner_m < cfg.band.outer_m,
+         f"band needs 0 <= inner_m < outer_m, got {cfg.band.inner_m}, {cfg.band.outer_m}")
+    need(1 <= cfg.band.candidates <= 1_000_000,
+         f"band.candidates must be 1..1000000, got {cfg.band.candidates}")
+    need(cfg.lander.diameter_m > 0, f"lander.diameter_m must be > 0, got {cfg.lander.diameter_m}")
+    need(cfg.rover.width_m > 0, f"rover.width_m must be > 0, got {cfg.rover.width_m}")
+    need(cfg.rover.margin_m >= 0, f"rover.margin_m must be >= 0, got {cfg.rover.margin_m}")
+    need(cfg.rover.goal_standoff_m >= 0,
+         f"rover.goal_standoff_m must be >= 0, got {cfg.rover.goal_standoff_m}")
+    need(cfg.rover.footprint in ("square", "disc"),
+         f"rover.footprint must be 'square' or 'disc', got {cfg.rover.footprint!r}")
+    need(1 <= cfg.sa.iterations <= 100_000, f"sa.iterations must be 1..100000, "
+         f"got {cfg.sa.iterations}")
+    need(cfg.sa.t0_m > 0, f"sa.t0_m must be > 0, got {cfg.sa.t0_m}")
+    need(0 < cfg.sa.cooling < 1, f"sa.cooling must be in (0, 1), got {cfg.sa.cooling}")
+    need(cfg.sa.step_m > 0 and cfg.sa.min_step_m > 0,
+         f"sa.step_m and sa.min_step_m must be > 0, got {cfg.sa.step_m}, {cfg.sa.min_step_m}")
+
+
+_SECTIONS = {"band": BandConfig, "lander": LanderConfig, "rover": RoverConfig, "sa": SAConfig}
+
+
+def _build(cls: type, data: dict[str, Any], where: str) -> Any:
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise InputError(f"mission config: unknown key {where}{key!r}; known: "
+                             f"{', '.join(sorted(fields))}")
+        if key in _SECTIONS and cls is MissionConfig:
+            if not isinstance(value, dict):
+                raise InputError(f"mission config: [{key}] must be a table")
+            kwargs[key] = _build(_SECTIONS[key], value, f"{key}.")
+            continue
+        default = fields[key].default
+        expected = type(default)
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, expected) or isinstance(value, bool) != isinstance(default, bool):
+            raise InputError(f"mission config: {where}{key} must be {expected.__name__}, "
+                             f"got {value!r}")
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def config_from_dict(data: dict[str, Any]) -> MissionConfig:
+    return _build(MissionConfig, data, "")
+
+
+def load_config(path: str | Path | None) -> MissionConfig:
+    """Read a mission config TOML file; ``None`` gives the defaults."""
+    if path is None:
+        return MissionConfig()
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--config {p}: no such file; expected a TOML mission config")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"--config {p}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    return config_from_dict(data)

@@ -1,0 +1,176 @@
+"""Read an orbital image (PNG, TIFF/GeoTIFF, JPEG2000; 8 or 16 bit grayscale) and its pixel scale.
+
+The pixel scale comes from the GeoTIFF ``ModelPixelScaleTag`` where present, else from the
+caller (``--mpp``). Everything a user can get wrong raises ``InputError`` with one line naming
+the file and what is expected.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.errors import InputError
+
+MAX_PIXELS = 200_000_000  # ~14k x 14k: beyond this the grids (float32 + int64 buffers) exceed RAM
+MPP_RANGE = (0.01, 1000.0)  # metres per pixel accepted
+GEOTIFF_PIXEL_SCALE_TAG = 33550
+GEOTIFF_TIEPOINT_TAG = 33922
+
+_PNG = (".png",)
+_TIFF = (".tif", ".tiff")
+_JP2 = (".jp2", ".j2k", ".jpx", ".jpf")
+
+
+@dataclass(frozen=True)
+class OrbitalImage:
+    """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north)."""
+
+    pixels: np.ndarray
+    mpp: float
+    source: str
+    mpp_from: str  # "geotiff" or "argument"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return int(self.pixels.shape[0]), int(self.pixels.shape[1])
+
+
+def _check_size(name: str, rows: int, cols: int) -> None:
+    if rows == 0 or cols == 0:
+        raise InputError(f"{name}: image is empty ({rows} x {cols} pixels)")
+    if rows * cols > MAX_PIXELS:
+        raise InputError(f"{name}: image of {cols} x {rows} pixels is over the limit of "
+                         f"{MAX_PIXELS:,} pixels; crop it to the site first")
+
+
+def _png_size(path: Path) -> tuple[int, int] | None:
+    head = path.read_bytes()[:24] if path.stat().st_size >= 24 else b""
+    if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    cols, rows = struct.unpack(">II", head[16:24])
+    return rows, cols
+
+
+def _to_gray(name: str, arr: np.ndarray) -> np.ndarray:
+    """Accept 2-D arrays, and 3-D ones whose colour channels are all equal (gray stored as RGB)."""
+    if arr.ndim == 3 and arr.shape[2] in (1, 3, 4):
+        channels = arr[..., :3] if arr.shape[2] >= 3 else arr
+        if arr.shape[2] == 1 or (np.array_equal(channels[..., 0], channels[..., 1])
+                                 and np.array_equal(channels[..., 0], channels[..., 2])):
+            arr = channels[..., 0]
+        else:
+            raise InputError(f"{name}: colour image ({arr.shape[2]} channels); expected a "
+                             f"single-channel grayscale orbital image")
+    if arr.ndim != 2:
+        raise InputError(f"{name}: expected a 2-D grayscale image, got array shape {arr.shape}")
+    if arr.dtype not in (np.uint8, np.uint16):
+        raise InputError(f"{name}: pixel type {arr.dtype} not supported; expected 8- or 16-bit "
+                         f"unsigned integers")
+    return np.ascontiguousarray(arr)
+
+
+def _read_png(path: Path) -> np.ndarray:
+    import cv2
+
+    size = _png_size(path)
+    if size is None:
+        raise InputError(f"{path}: not a readable PNG file")
+    _check_size(str(path), *size)
+    arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if arr is None:
+        raise InputError(f"{path}: not a readable PNG file")
+    if arr.ndim == 3:  # OpenCV gives BGR(A); channel order does not matter for the gray test
+        arr = arr[..., [2, 1, 0, *range(3, arr.shape[2])]] if arr.shape[2] >= 3 else arr
+    return arr
+
+
+def _read_tiff(path: Path) -> tuple[np.ndarray, float | None]:
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tif:
+            page = tif.pages[0]
+            shape = page.shape
+            _check_size(str(path), int(shape[0]), int(shape[1]) if len(shape) > 1 else 0)
+            scale = page.tags.get(GEOTIFF_PIXEL_SCALE_TAG)
+            mpp = None
+            if scale is not None:
+                sx, sy = float(scale.value[0]), float(scale.value[1])
+                if abs(sx - sy) > 1e-6 * max(sx, sy):
+                    raise InputError(f"{path}: non-square pixels ({sx} x {sy}); expected equal "
+                                     f"x and y pixel scales")
+                mpp = sx
+            arr = page.asarray()
+    except InputError:
+        raise
+    except Exception as exc:  # tifffile raises many types for corrupt files
+        raise InputError(f"{path}: not a readable TIFF file ({type(exc).__name__})") from None
+    return arr, mpp
+
+
+def _read_jp2(path: Path) -> np.ndarray:
+    import imagecodecs
+
+    try:
+        arr = imagecodecs.jpeg2k_decode(path.read_bytes())
+    except Exception as exc:
+        raise InputError(f"{path}: not a readable JPEG2000 file ({type(exc).__name__})") from None
+    return arr
+
+
+def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
+    """Load a grayscale orbital image and its pixel scale in metres per pixel.
+
+    ``mpp`` is required unless the file is a GeoTIFF with a pixel-scale tag; when both are
+    given they must agree (within 1 %), so a wrong scale is never applied silently.
+    """
+    p = Path(path)
+    name = str(p)
+    if not p.exists():
+        raise InputError(f"{name}: no such file; expected a PNG, TIFF/GeoTIFF or JPEG2000 image")
+    if not p.is_file():
+        raise InputError(f"{name}: not a file; expected a PNG, TIFF/GeoTIFF or JPEG2000 image")
+    if mpp is not None and not (MPP_RANGE[0] <= mpp <= MPP_RANGE[1]):
+        raise InputError(f"--mpp {mpp}: pixel scale must be between {MPP_RANGE[0]} and "
+                         f"{MPP_RANGE[1]} metres per pixel")
+    suffix = p.suffix.lower()
+    tag_mpp = None
+    if suffix in _PNG:
+        arr = _read_png(p)
+    elif suffix in _TIFF:
+        arr, tag_mpp = _read_tiff(p)
+    elif suffix in _JP2:
+        arr = _read_jp2(p)
+    else:
+        raise InputError(f"{name}: unsupported file type {suffix!r}; expected .png, .tif/.tiff "
+                         f"or .jp2")
+    arr = _to_gray(name, np.asarray(arr))
+    _check_size(name, *arr.shape)
+    if tag_mpp is not None:
+        if not (MPP_RANGE[0] <= tag_mpp <= MPP_RANGE[1]):
+            raise InputError(f"{name}: GeoTIFF pixel scale {tag_mpp} m/px is out of range "
+                             f"{MPP_RANGE}; pass --mpp for a projected image in metres")
+        if mpp is not None and abs(mpp - tag_mpp) > 0.01 * tag_mpp:
+            raise InputError(f"--mpp {mpp} disagrees with the pixel scale {tag_mpp} m/px in "
+                             f"{name}; drop --mpp or correct the file")
+        return OrbitalImage(arr, float(tag_mpp), name, "geotiff")
+    if mpp is None:
+        raise InputError(f"{name}: no pixel scale in the file; give it with --mpp M "
+                         f"(metres per pixel)")
+    return OrbitalImage(arr, float(mpp), name, "argument")
+
+
+def to_uint8(pixels: np.ndarray) -> np.ndarray:
+    """8-bit view of an image: unchanged for uint8; for uint16 a 0.5-99.5 percentile stretch
+    (robust to a few hot or dead pixels that a min-max stretch would let dominate)."""
+    if pixels.dtype == np.uint8:
+        return pixels
+    lo, hi = np.percentile(pixels, [0.5, 99.5])
+    if hi <= lo:
+        hi = lo + 1.0
+    out = (pixels.astype(np.float32) - np.float32(lo)) * np.float32(255.0 / (hi - lo))
+    return np.clip(out, 0, 255).astype(np.uint8)

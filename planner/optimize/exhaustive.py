@@ -1,0 +1,20 @@
+"""Exhaustive search: A* for every viable start and its nearest rim goal. The true optimum
+over the paper's solution space, to judge simulated annealing against."""
+
+from __future__ import annotations
+
+from planner.optimize.problem import PairProblem
+from planner.optimize.result import OptimizerResult
+from planner.progress import Progress
+
+
+def exhaustive(problem: PairProblem, progress: bool = True) -> OptimizerResult:
+    bar = Progress(problem.size, "exhaustive A*", enabled=progress)
+    best = None
+    for i in range(problem.size):
+        ev = problem.evaluate(i)
+        if ev.reachable and (best is None or ev.energy < best.energy):
+            best = ev
+        bar.update()
+    bar.close()
+    return OptimizerResult("exhaustive", best, problem.size)

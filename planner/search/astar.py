@@ -1,0 +1,201 @@
+"""A* on an 8-connected costmap (the paper's Alg. 2, made optimal), compiled with numba.
+
+Move model and padding: see ``planner.search._kernels`` (cost ``mpp * step * (c[a] + c[b]) / 2``,
+no corner cutting). Heuristic: octile distance * ``mpp`` * the least finite cost of the map.
+Every move costs at least ``mpp * step * c_min`` and octile distance is consistent for steps of
+1 and sqrt 2, so the heuristic is consistent and a node is final when first popped.
+
+``AStarPlanner`` owns the per-cell buffers (g, parent, closed) and reuses them across queries:
+a query records the cells it touched and resets only those, so it does not pay for allocating
+and clearing arrays the size of the grid (on 6.5 M cells that was most of the query time).
+
+Unreachable goals, and a start or goal off the grid or on an impassable cell, give a result
+with ``path=None`` and ``cost_m=inf`` rather than an exception: inside an optimiser over
+thousands of start-goal pairs an infeasible pair is an ordinary outcome, and the caller
+decides whether it is an error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from planner.costmap import check_costmap, min_finite_cost
+from planner.errors import InputError
+from planner.search._kernels import (
+    DC,
+    DR,
+    STEP,
+    SQRT2,
+    grow,
+    heap2_pop,
+    heap2_push,
+    pad_costmap,
+    trace_parents,
+)
+
+
+@dataclass(frozen=True)
+class AStarResult:
+    """One query: ``path`` (n, 2) int64 (row, col) start..goal inclusive, or None when there is
+    no path; ``cost_m`` its cost in metres (inf when none); ``expanded`` nodes expanded."""
+
+    path: np.ndarray | None
+    cost_m: float
+    expanded: int
+
+    @property
+    def found(self) -> bool:
+        return self.path is not None
+
+
+@nb.njit(cache=True)
+def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, closed, touched,
+                  hk1, hk2, hn):
+    """A* over the padded flat costmap ``cost`` (row length ``width``) from flat ``start`` to
+    ``goal``. Returns (cost_m, expanded, path as flat indices start..goal or empty, and the
+    heap arrays, which may have grown). Leaves ``g`` and ``closed`` as it found them."""
+    offs = DR * width + DC
+    gr = goal // width
+    gc = goal - gr * width
+    n_touched = 0
+    size = 0
+    expanded = 0
+    found = False
+
+    g[start] = 0.0
+    parent[start] = -1
+    touched[n_touched] = start
+    n_touched += 1
+    sr = start // width
+    dr0 = abs(sr - gr)
+    dc0 = abs(start - sr * width - gc)
+    h0 = hscale * (max(dr0, dc0) + (SQRT2 - 1.0) * min(dr0, dc0))
+    heap2_push(hk1, hk2, hn, size, h0, h0, start)
+    size += 1
+
+    while size > 0:
+        u = heap2_pop(hk1, hk2, hn, size)
+        size -= 1
+        if closed[u]:
+            continue  # lazy deletion: a stale copy of a node already expanded
+        closed[u] = 1
+        expanded += 1
+        # Stop when the goal is POPPED. The paper's Alg. 2 stops when the goal is generated
+        # as a successor, which can return a longer path: a cheaper route to the goal may still
+        # be on the open list. Popping it under a consistent heuristic proves g[goal] optimal.
+        if u == goal:
+            found = True
+            break
+        gu = g[u]
+        cu = np.float64(cost[u])
+        ur = u // width
+        uc = u - ur * width
+        for k in range(8):
+            v = u + offs[k]
+            cv = np.float64(cost[v])
+            if cv == np.inf or closed[v]:
+                continue
+            if k >= 4 and (cost[u + DR[k] * width] == np.inf or cost[u + DC[k]] == np.inf):
+                continue  # no corner cutting between two blocked orthogonal neighbours
+            ng = gu + mpp * STEP[k] * (cu + cv) * 0.5
+            if ng < g[v]:
+                if g[v] == np.inf:
+                    touched[n_touched] = v
+                    n_touched += 1
+                g[v] = ng
+                parent[v] = u
+                adr = abs(ur + DR[k] - gr)
+                adc = abs(uc + DC[k] - gc)
+                h = hscale * (max(adr, adc) + (SQRT2 - 1.0) * min(adr, adc))
+                if size == hn.size:
+                    hk1 = grow(hk1)
+                    hk2 = grow(hk2)
+                    hn = grow(hn)
+                heap2_push(hk1, hk2, hn, size, ng + h, h, v)
+                size += 1
+
+    if found:
+        cost_m = g[goal]
+        path = trace_parents(parent, goal)[::-1].copy()
+    else:
+        cost_m = np.inf
+        path = np.empty(0, dtype=np.int64)
+    # Reset only what this query touched (every cell with a finite g; closed cells among them).
+    for i in range(n_touched):
+        v = touched[i]
+        g[v] = np.inf
+        closed[v] = 0
+    return cost_m, expanded, path, hk1, hk2, hn
+
+
+def _as_cell(name: str, cell: Sequence[int] | np.ndarray) -> tuple[int, int]:
+    a = np.asarray(cell)
+    if a.shape != (2,) or not np.issubdtype(a.dtype, np.integer):
+        raise InputError(f"{name} must be an integer (row, col) cell, got {cell!r}")
+    return int(a[0]), int(a[1])
+
+
+class AStarPlanner:
+    """A* over one costmap, with buffers reused across ``plan`` calls.
+
+    ``costmap`` is float32 cost per metre (>= 1, ``inf`` impassable), ``mpp`` metres per
+    pixel. The costmap is copied (padded) at construction, so later edits to the caller's
+    array do not affect plans. Not thread-safe: one planner per thread.
+    """
+
+    def __init__(self, costmap: np.ndarray, mpp: float) -> None:
+        c = check_costmap(costmap, mpp)
+        rows, cols = c.shape
+        if (rows + 2) * (cols + 2) >= 2**31:
+            raise InputError(f"costmap of {rows} x {cols} cells is too large for int32 indices")
+        self.shape: tuple[int, int] = (rows, cols)
+        self.mpp = float(mpp)
+        self.min_cost = min_finite_cost(c)
+        self._width = cols + 2
+        self._cost = pad_costmap(c).ravel()
+        self._cost.flags.writeable = False
+        n = self._cost.size
+        self._g = np.full(n, np.inf, dtype=np.float64)
+        self._parent = np.full(n, -1, dtype=np.int32)
+        self._closed = np.zeros(n, dtype=np.uint8)
+        self._touched = np.empty(n, dtype=np.int32)
+        cap = max(1024, n // 64)  # grows by doubling inside the kernel when needed
+        self._hk1 = np.empty(cap, dtype=np.float64)
+        self._hk2 = np.empty(cap, dtype=np.float64)
+        self._hn = np.empty(cap, dtype=np.int32)
+
+    def passable(self, cell: tuple[int, int]) -> bool:
+        """True when ``cell`` (row, col) is on the grid and its cost is finite."""
+        r, c = cell
+        rows, cols = self.shape
+        return 0 <= r < rows and 0 <= c < cols and bool(
+            np.isfinite(self._cost[(r + 1) * self._width + c + 1]))
+
+    def plan(self, start: Sequence[int] | np.ndarray,
+             goal: Sequence[int] | np.ndarray) -> AStarResult:
+        """Least-cost path from ``start`` to ``goal``, both (row, col) int cells."""
+        s = _as_cell("start", start)
+        t = _as_cell("goal", goal)
+        if not (self.passable(s) and self.passable(t)):
+            return AStarResult(path=None, cost_m=float("inf"), expanded=0)
+        w = self._width
+        sf = np.int64((s[0] + 1) * w + s[1] + 1)
+        tf = np.int64((t[0] + 1) * w + t[1] + 1)
+        cost_m, expanded, flat, self._hk1, self._hk2, self._hn = _astar_kernel(
+            self._cost, np.int64(w), sf, tf, np.float64(self.mpp),
+            np.float64(self.mpp * self.min_cost), self._g, self._parent, self._closed,
+            self._touched, self._hk1, self._hk2, self._hn)
+        if flat.size == 0:
+            return AStarResult(path=None, cost_m=float("inf"), expanded=int(expanded))
+        path = np.stack([flat // w - 1, flat % w - 1], axis=1)
+        return AStarResult(path=path, cost_m=float(cost_m), expanded=int(expanded))
+
+
+def astar(costmap: np.ndarray, mpp: float, start: Sequence[int] | np.ndarray,
+          goal: Sequence[int] | np.ndarray) -> AStarResult:
+    """One-off A* query (allocates its buffers; use ``AStarPlanner`` for many queries)."""
+    return AStarPlanner(costmap, mpp).plan(start, goal)

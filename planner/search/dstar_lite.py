@@ -1,0 +1,463 @@
+"""D* Lite (Koenig & Likhachev 2002, the optimised version of their Fig. 4) on an 8-connected grid.
+
+The rover's online replanner: the orbital map misses small rocks, so when the rover's sensors
+find new obstacles (or clear old ones) the cell costs change and the route is repaired rather
+than searched from scratch (the paper's future work; D* is what MER used). The search runs
+backwards from the goal, so ``g`` is cost-to-goal and changes near the rover, which moves, touch
+only a small part of the search tree.
+
+Move model (shared with ``planner.search.astar``): a costmap holds cost per metre (1.0 free,
+>= 1 with extra cost, ``inf`` impassable). Moving between 8-neighbours ``a``, ``b`` costs
+``mpp * step * (c[a] + c[b]) / 2`` with ``step`` 1 or sqrt(2), infinite if either cell is; a
+diagonal move needs both orthogonally adjacent cells passable (no corner cutting). Costs are
+held as float64, so two float32 costs add without rounding. Heuristic: octile distance times
+``mpp`` times the least finite cost, which is consistent for this model.
+
+The priority queue, the vertex updates and path extraction are numba kernels over preallocated
+arrays (a binary heap with a position index per cell, so update and remove are O(log n)); the
+class only owns the arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from planner.errors import InputError
+
+_SQRT2 = math.sqrt(2.0)
+_INF = np.inf
+
+# 8-neighbour offsets; the first four are orthogonal.
+_DR = np.array([-1, 0, 1, 0, -1, 1, 1, -1], dtype=np.int64)
+_DC = np.array([0, 1, 0, -1, 1, 1, -1, -1], dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class DStarResult:
+    """One plan: ``path`` (n, 2) int (row, col) start..goal inclusive, or None if unreachable;
+    ``cost_m`` the path cost in metres (inf if unreachable); ``expanded`` vertices expanded by
+    this plan (0 when nothing changed since the previous one)."""
+
+    path: np.ndarray | None
+    cost_m: float
+    expanded: int
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled kernels. Cells are flat indices r * cols + c. The heap holds (k1, k2, cell) per slot
+# and hpos[cell] is its slot or -1; the heap size is hsize[0].
+# ---------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, inline="always")
+def _key_less(a1: float, a2: float, b1: float, b2: float) -> bool:
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+@nb.njit(cache=True)
+def _swap(hk1, hk2, hcell, hpos, i, j):
+    hk1[i], hk1[j] = hk1[j], hk1[i]
+    hk2[i], hk2[j] = hk2[j], hk2[i]
+    ci = hcell[i]
+    cj = hcell[j]
+    hcell[i] = cj
+    hcell[j] = ci
+    hpos[cj] = i
+    hpos[ci] = j
+
+
+@nb.njit(cache=True)
+def _sift_up(hk1, hk2, hcell, hpos, i):
+    while i > 0:
+        p = (i - 1) >> 1
+        if _key_less(hk1[i], hk2[i], hk1[p], hk2[p]):
+            _swap(hk1, hk2, hcell, hpos, i, p)
+            i = p
+        else:
+            break
+
+
+@nb.njit(cache=True)
+def _sift_down(hk1, hk2, hcell, hpos, i, n):
+    while True:
+        left = 2 * i + 1
+        if left >= n:
+            break
+        m = left
+        right = left + 1
+        if right < n and _key_less(hk1[right], hk2[right], hk1[left], hk2[left]):
+            m = right
+        if _key_less(hk1[m], hk2[m], hk1[i], hk2[i]):
+            _swap(hk1, hk2, hcell, hpos, i, m)
+            i = m
+        else:
+            break
+
+
+@nb.njit(cache=True)
+def _heap_insert(hk1, hk2, hcell, hpos, hsize, cell, k1, k2):
+    i = hsize[0]
+    hsize[0] = i + 1
+    hk1[i] = k1
+    hk2[i] = k2
+    hcell[i] = cell
+    hpos[cell] = i
+    _sift_up(hk1, hk2, hcell, hpos, i)
+
+
+@nb.njit(cache=True)
+def _heap_update(hk1, hk2, hcell, hpos, hsize, cell, k1, k2):
+    i = hpos[cell]
+    up = _key_less(k1, k2, hk1[i], hk2[i])
+    hk1[i] = k1
+    hk2[i] = k2
+    if up:
+        _sift_up(hk1, hk2, hcell, hpos, i)
+    else:
+        _sift_down(hk1, hk2, hcell, hpos, i, hsize[0])
+
+
+@nb.njit(cache=True)
+def _heap_remove(hk1, hk2, hcell, hpos, hsize, cell):
+    i = hpos[cell]
+    last = hsize[0] - 1
+    if i != last:
+        _swap(hk1, hk2, hcell, hpos, i, last)
+    hsize[0] = last
+    hpos[cell] = -1
+    if i != last:
+        # The element moved into slot i may belong either above or below it.
+        moved = hcell[i]
+        _sift_up(hk1, hk2, hcell, hpos, i)
+        _sift_down(hk1, hk2, hcell, hpos, hpos[moved], last)
+
+
+@nb.njit(cache=True, inline="always")
+def _h(a, b, cols, hscale):
+    """Octile distance between flat cells a and b, times mpp * least cost (metres)."""
+    dr = abs(a // cols - b // cols)
+    dc = abs(a % cols - b % cols)
+    if dr > dc:
+        return hscale * (dr + (_SQRT2 - 1.0) * dc)
+    return hscale * (dc + (_SQRT2 - 1.0) * dr)
+
+
+@nb.njit(cache=True)
+def _edge(cost, rows, cols, mpp, r, c, k, dr, dc):
+    """Cost (m) of moving from (r, c) by neighbour offset k; inf if off-grid or blocked."""
+    nr = r + dr[k]
+    nc = c + dc[k]
+    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+        return _INF
+    ca = cost[r * cols + c]
+    cb = cost[nr * cols + nc]
+    if ca == _INF or cb == _INF:
+        return _INF
+    if k < 4:
+        return mpp * 1.0 * (ca + cb) / 2.0
+    # No corner cutting: both orthogonal cells of the diagonal must be passable.
+    if cost[nr * cols + c] == _INF or cost[r * cols + nc] == _INF:
+        return _INF
+    return mpp * _SQRT2 * (ca + cb) / 2.0
+
+
+@nb.njit(cache=True)
+def _best_rhs(cost, g, rows, cols, mpp, u, dr, dc):
+    """min over successors s' of c(u, s') + g(s')."""
+    r = u // cols
+    c = u % cols
+    best = _INF
+    for k in range(8):
+        e = _edge(cost, rows, cols, mpp, r, c, k, dr, dc)
+        if e < _INF:
+            v = e + g[(r + dr[k]) * cols + c + dc[k]]
+            if v < best:
+                best = v
+    return best
+
+
+@nb.njit(cache=True)
+def _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, u, start, cols, hscale, km):
+    if g[u] != rhs[u]:
+        m = min(g[u], rhs[u])
+        k1 = m + _h(start, u, cols, hscale) + km
+        if hpos[u] >= 0:
+            _heap_update(hk1, hk2, hcell, hpos, hsize, u, k1, m)
+        else:
+            _heap_insert(hk1, hk2, hcell, hpos, hsize, u, k1, m)
+    elif hpos[u] >= 0:
+        _heap_remove(hk1, hk2, hcell, hpos, hsize, u)
+
+
+@nb.njit(cache=True)
+def _compute_shortest_path(cost, g, rhs, hk1, hk2, hcell, hpos, hsize, rows, cols, mpp,
+                           start, goal, hscale, km, dr, dc):
+    """ComputeShortestPath of the optimised D* Lite; returns the number of expansions."""
+    expanded = 0
+    while hsize[0] > 0:
+        m_s = min(g[start], rhs[start])
+        ks1 = m_s + _h(start, start, cols, hscale) + km
+        if not (_key_less(hk1[0], hk2[0], ks1, m_s) or rhs[start] > g[start]):
+            break
+        u = hcell[0]
+        ko1 = hk1[0]
+        ko2 = hk2[0]
+        m_u = min(g[u], rhs[u])
+        kn1 = m_u + _h(start, u, cols, hscale) + km
+        ur = u // cols
+        uc = u % cols
+        if _key_less(ko1, ko2, kn1, m_u):
+            # Key was computed for an earlier start: requeue with the current one.
+            _heap_update(hk1, hk2, hcell, hpos, hsize, u, kn1, m_u)
+        elif g[u] > rhs[u]:
+            # Overconsistent: settle g and relax predecessors (the graph is undirected).
+            expanded += 1
+            g[u] = rhs[u]
+            _heap_remove(hk1, hk2, hcell, hpos, hsize, u)
+            for k in range(8):
+                e = _edge(cost, rows, cols, mpp, ur, uc, k, dr, dc)
+                if e < _INF:
+                    s = (ur + dr[k]) * cols + uc + dc[k]
+                    if s != goal:
+                        v = e + g[u]
+                        if v < rhs[s]:
+                            rhs[s] = v
+                    _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, s, start, cols,
+                                   hscale, km)
+        else:
+            # Underconsistent: raise g to inf; predecessors that relied on u look again.
+            expanded += 1
+            g_old = g[u]
+            g[u] = _INF
+            for k in range(9):
+                if k < 8:
+                    e = _edge(cost, rows, cols, mpp, ur, uc, k, dr, dc)
+                    if e == _INF:
+                        continue
+                    s = (ur + dr[k]) * cols + uc + dc[k]
+                    # Exact equality is sound: rhs[s] was computed by this same expression.
+                    relied = rhs[s] == e + g_old
+                else:
+                    s = u
+                    relied = True
+                if relied and s != goal:
+                    rhs[s] = _best_rhs(cost, g, rows, cols, mpp, s, dr, dc)
+                _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, s, start, cols,
+                               hscale, km)
+    return expanded
+
+
+@nb.njit(cache=True)
+def _apply_changes(cost, g, rhs, hk1, hk2, hcell, hpos, hsize, rows, cols, mpp, start, goal,
+                   hscale, km, cells, new_costs, dr, dc):
+    """Set cell costs and repair rhs of every vertex with a changed outgoing edge.
+
+    A changed cell alters its own edges and, through the corner-cutting rule, the diagonals
+    between its orthogonal neighbours; all those edges have endpoints in the cell's 3 x 3
+    block, so recomputing rhs there restores the invariant. Returns the number of cells whose
+    cost actually changed.
+    """
+    changed = 0
+    for i in range(cells.shape[0]):
+        u = cells[i]
+        if cost[u] == new_costs[i]:
+            continue
+        cost[u] = new_costs[i]
+        changed += 1
+    if changed == 0:
+        return 0
+    for i in range(cells.shape[0]):
+        u = cells[i]
+        ur = u // cols
+        uc = u % cols
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                nr = ur + dy
+                nc = uc + dx
+                if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                    continue
+                s = nr * cols + nc
+                if s != goal:
+                    rhs[s] = _best_rhs(cost, g, rows, cols, mpp, s, dr, dc)
+                _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, s, start, cols,
+                               hscale, km)
+    return changed
+
+
+@nb.njit(cache=True)
+def _extract_path(cost, g, rows, cols, mpp, start, goal, dr, dc, out):
+    """Greedy descent of c + g from start; writes flat cells to out, returns count or -1."""
+    u = start
+    n = 0
+    out[n] = u
+    n += 1
+    while u != goal:
+        if n >= out.shape[0]:
+            return -1
+        r = u // cols
+        c = u % cols
+        best = _INF
+        nxt = -1
+        for k in range(8):
+            e = _edge(cost, rows, cols, mpp, r, c, k, dr, dc)
+            if e < _INF:
+                s = (r + dr[k]) * cols + c + dc[k]
+                v = e + g[s]
+                if v < best:
+                    best = v
+                    nxt = s
+        if nxt < 0:
+            return -1
+        u = nxt
+        out[n] = u
+        n += 1
+    return n
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_cell(name: str, cell: tuple[int, int], shape: tuple[int, int]) -> tuple[int, int]:
+    try:
+        r, c = int(cell[0]), int(cell[1])
+    except (TypeError, ValueError, IndexError):
+        raise InputError(f"{name} must be a (row, col) pair of ints, got {cell!r}") from None
+    if not (0 <= r < shape[0] and 0 <= c < shape[1]):
+        raise InputError(f"{name} {(r, c)} lies outside the {shape[0]} x {shape[1]} costmap")
+    return r, c
+
+
+def _check_costs(name: str, costs: np.ndarray) -> None:
+    if np.isnan(costs).any() or (costs <= 0).any():
+        raise InputError(f"{name} must be > 0 per metre or inf (impassable); found NaN or <= 0")
+
+
+class DStarLite:
+    """Incremental shortest path from a moving ``start`` to a fixed ``goal`` on a costmap.
+
+    ``costmap`` (rows, cols) cost per metre (inf impassable), ``mpp`` metres per pixel, cells
+    (row, col). A start or goal on an impassable cell is allowed and simply unreachable. Use:
+    ``plan()``, then as the rover drives ``move_start(cell)`` and, when it sees changes,
+    ``update_cells(cells_rc, new_costs)``, then ``plan()`` again.
+    """
+
+    def __init__(self, costmap: np.ndarray, mpp: float, start: tuple[int, int],
+                 goal: tuple[int, int]) -> None:
+        cm = np.asarray(costmap)
+        if cm.ndim != 2 or cm.size == 0:
+            raise InputError(f"costmap must be a non-empty 2-D array, got shape {cm.shape}")
+        if not (np.isfinite(mpp) and mpp > 0):
+            raise InputError(f"mpp must be a finite number of metres per pixel > 0, got {mpp}")
+        self._cost = np.array(cm, dtype=np.float64).ravel()
+        _check_costs("costmap", self._cost)
+        self._rows, self._cols = int(cm.shape[0]), int(cm.shape[1])
+        self._mpp = float(mpp)
+        sr, sc = _check_cell("start", start, cm.shape)
+        gr, gc = _check_cell("goal", goal, cm.shape)
+        self._start = sr * self._cols + sc
+        self._goal = gr * self._cols + gc
+        n = self._cost.size
+        self._g = np.empty(n, dtype=np.float64)
+        self._rhs = np.empty(n, dtype=np.float64)
+        self._hk1 = np.empty(n, dtype=np.float64)
+        self._hk2 = np.empty(n, dtype=np.float64)
+        self._hcell = np.empty(n, dtype=np.int64)
+        self._hpos = np.empty(n, dtype=np.int64)
+        self._hsize = np.zeros(1, dtype=np.int64)
+        self.expanded_total = 0
+        self.expanded_last = 0
+        self._reset()
+
+    def _reset(self) -> None:
+        """Initialize(): empty queue, km = 0, only the goal is locally inconsistent."""
+        finite = self._cost[np.isfinite(self._cost)]
+        # Least finite cost keeps the octile heuristic admissible and consistent.
+        self._hscale = self._mpp * (float(finite.min()) if finite.size else 1.0)
+        self._km = 0.0
+        self._g.fill(np.inf)
+        self._rhs.fill(np.inf)
+        self._hpos.fill(-1)
+        self._hsize[0] = 0
+        self._rhs[self._goal] = 0.0
+        h = float(_h(self._start, self._goal, self._cols, self._hscale))
+        _heap_insert(self._hk1, self._hk2, self._hcell, self._hpos, self._hsize,
+                     self._goal, h, 0.0)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._rows, self._cols
+
+    @property
+    def start(self) -> tuple[int, int]:
+        return divmod(self._start, self._cols)
+
+    @property
+    def goal(self) -> tuple[int, int]:
+        return divmod(self._goal, self._cols)
+
+    @property
+    def costmap(self) -> np.ndarray:
+        """A float32 copy of the current costmap (cost per metre)."""
+        return self._cost.reshape(self._rows, self._cols).astype(np.float32)
+
+    @property
+    def cost_m(self) -> float:
+        """Cost in metres from the current start to the goal as of the last plan (inf if
+        unreachable). This is rhs(start), not g(start): the optimised termination test may stop
+        with the start overconsistent (g > rhs), and rhs is then the exact one-step value."""
+        return float(self._rhs[self._start])
+
+    def plan(self) -> DStarResult:
+        """Repair the search (ComputeShortestPath) and return the path from the current start."""
+        n = _compute_shortest_path(
+            self._cost, self._g, self._rhs, self._hk1, self._hk2, self._hcell, self._hpos,
+            self._hsize, self._rows, self._cols, self._mpp, self._start, self._goal,
+            self._hscale, self._km, _DR, _DC)
+        self.expanded_last = int(n)
+        self.expanded_total += int(n)
+        cost = self.cost_m
+        if not math.isfinite(cost):
+            return DStarResult(None, math.inf, self.expanded_last)
+        # A shortest path never revisits a cell, so rows * cols bounds its length.
+        out = np.empty(self._cost.size, dtype=np.int64)
+        k = _extract_path(self._cost, self._g, self._rows, self._cols, self._mpp,
+                          self._start, self._goal, _DR, _DC, out)
+        if k < 0:
+            raise RuntimeError("D* Lite path extraction failed: g is not a valid cost-to-goal")
+        flat = out[:k]
+        path = np.stack([flat // self._cols, flat % self._cols], axis=1)
+        return DStarResult(path, cost, self.expanded_last)
+
+    def update_cells(self, cells_rc: np.ndarray, new_costs: np.ndarray | float) -> None:
+        """Set the cost per metre of cells ``cells_rc`` (k, 2) (row, col) to ``new_costs``
+        (k,) or a scalar (inf = obstacle). Takes effect at the next ``plan()``."""
+        cells = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
+        costs = np.broadcast_to(np.asarray(new_costs, dtype=np.float64),
+                                (cells.shape[0],)).copy()
+        if cells.shape[0] == 0:
+            return
+        if ((cells[:, 0] < 0) | (cells[:, 0] >= self._rows)
+                | (cells[:, 1] < 0) | (cells[:, 1] >= self._cols)).any():
+            raise InputError(f"cells_rc must lie inside the {self._rows} x {self._cols} costmap")
+        _check_costs("new_costs", costs)
+        flat = cells[:, 0] * self._cols + cells[:, 1]
+        if np.isfinite(costs).any() and costs[np.isfinite(costs)].min() * self._mpp < self._hscale:
+            # A cost below the heuristic's scale would make h inadmissible: search afresh.
+            self._cost[flat] = costs
+            self._reset()
+            return
+        _apply_changes(self._cost, self._g, self._rhs, self._hk1, self._hk2, self._hcell,
+                       self._hpos, self._hsize, self._rows, self._cols, self._mpp,
+                       self._start, self._goal, self._hscale, self._km, flat, costs, _DR, _DC)
+
+    def move_start(self, new_start: tuple[int, int]) -> None:
+        """Move the rover to ``new_start`` (any cell); km grows by h(old, new) so queued keys
+        stay lower bounds without re-keying the queue."""
+        r, c = _check_cell("new_start", new_start, (self._rows, self._cols))
+        s = r * self._cols + c
+        self._km += float(_h(self._start, s, self._cols, self._hscale))
+        self._start = s

@@ -1,0 +1,216 @@
+"""The rover entity (dm_control sense): named accessors over a compiled world's model and data
+for the four-wheel skid-steer rover of ``models/rover.xml``.
+
+Every id is resolved from a name once, in ``__init__``; nothing indexes by position in the
+model. Units: m, s, rad. The world frame is the site frame (x east, y north, z up).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sim.arena import GROUP_ROCKS, ROCK_PREFIX
+
+WHEELS = ("fl", "fr", "rl", "rr")
+LEFT = ("fl", "rl")
+RIGHT = ("fr", "rr")
+CHASSIS_BODY = "chassis"
+FREE_JOINT = "chassis_free"
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Chassis origin (centre of the axles) in site metres, and heading (rad, CCW from east)."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Encoders:
+    """Wheel angles (rad) and speeds (rad/s), ordered as ``WHEELS`` (fl, fr, rl, rr)."""
+
+    pos_rad: np.ndarray
+    vel_rad_s: np.ndarray
+
+
+@dataclass(frozen=True)
+class Imu:
+    """Chassis IMU: orientation quaternion (w, x, y, z; body to world), body-frame angular
+    rate (rad/s) and specific force (m/s^2; reads +g up when at rest)."""
+
+    quat: np.ndarray
+    gyro_rad_s: np.ndarray
+    accel_m_s2: np.ndarray
+
+
+class Rover:
+    """Named accessors and commands for the rover inside a compiled world."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.model = model
+        self.data = data
+        self.body_id = model.body(CHASSIS_BODY).id
+        free = model.joint(FREE_JOINT)
+        self._qadr = int(free.qposadr[0])
+        self._vadr = int(free.dofadr[0])
+        self._act = {w: model.actuator(f"wheel_{w}").id for w in WHEELS}
+        self._act_adr = {w: int(model.actuator_actadr[i]) for w, i in self._act.items()}
+        self._jnt_qadr = {w: int(model.joint(f"wheel_{w}").qposadr[0]) for w in WHEELS}
+        self._sens = {name: (int(model.sensor(name).adr[0]), int(model.sensor(name).dim[0]))
+                      for name in ("imu_quat", "imu_gyro", "imu_accel",
+                                   *(f"enc_{w}_{k}" for w in WHEELS for k in ("pos", "vel")))}
+        wheel_geom = model.geom("wheel_fl")
+        self.wheel_radius_m = float(wheel_geom.size[0])
+        fl = model.body("wheel_fl").pos
+        self.track_m = 2.0 * abs(float(fl[1]))  # wheel centre to wheel centre, across
+        self.wheelbase_m = 2.0 * abs(float(fl[0]))
+        box = model.geom("chassis_box")
+        # Ground clearance on flat ground: axles sit one wheel radius up.
+        self.clearance_m = self.wheel_radius_m + float(box.pos[2] - box.size[2])
+        self.axle_height_m = self.wheel_radius_m
+        self.max_wheel_speed_rad_s = float(model.actuator_ctrlrange[self._act["fl"], 1])
+        # Skid-steer: with four fixed wheels the yaw rate falls short of the no-slip estimate
+        # omega = (vR - vL) / track, because the wheels must scrub sideways. Scale the track by
+        # this factor (>= 1, measured on flat regolith, see tests/test_rover_physics.py).
+        self.skid_factor = 1.0
+        # The rover's geoms (chassis and wheels) and the rock geoms, for contact attribution.
+        bodies = {self.body_id, *(model.body(f"wheel_{w}").id for w in WHEELS)}
+        self.geom_ids = np.flatnonzero(np.isin(model.geom_bodyid, list(bodies)))
+        is_rover = np.zeros(model.ngeom, dtype=bool)
+        is_rover[self.geom_ids] = True
+        self._is_rover_geom = is_rover
+        is_rock = np.zeros(model.ngeom, dtype=bool)
+        for g in np.flatnonzero(model.geom_group == GROUP_ROCKS):
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""
+            is_rock[g] = name.startswith(ROCK_PREFIX)
+        self.is_rock_geom = is_rock
+        self._held = False
+
+    # ---- state -----------------------------------------------------------------------------
+    def _sensor(self, name: str) -> np.ndarray:
+        adr, dim = self._sens[name]
+        return self.data.sensordata[adr:adr + dim].copy()
+
+    @property
+    def xmat(self) -> np.ndarray:
+        """Body-to-world rotation matrix (3, 3)."""
+        return self.data.xmat[self.body_id].reshape(3, 3).copy()
+
+    @property
+    def pose(self) -> Pose:
+        p = self.data.xpos[self.body_id]
+        r = self.data.xmat[self.body_id].reshape(3, 3)
+        # Heading of the body x axis projected on the ground plane.
+        return Pose(float(p[0]), float(p[1]), float(p[2]), math.atan2(r[1, 0], r[0, 0]))
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Linear velocity of the chassis origin, world frame, m/s."""
+        return self.data.qvel[self._vadr:self._vadr + 3].copy()
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        """Angular velocity of the chassis, body frame, rad/s (free-joint convention)."""
+        return self.data.qvel[self._vadr + 3:self._vadr + 6].copy()
+
+    @property
+    def forward_speed_m_s(self) -> float:
+        """Speed along the body x axis, m/s."""
+        return float(self.xmat[:, 0] @ self.velocity)
+
+    @property
+    def yaw_rate_rad_s(self) -> float:
+        """Rate of turn about world z, rad/s."""
+        return float((self.xmat @ self.angular_velocity)[2])
+
+    @property
+    def tilt_rad(self) -> float:
+        """Angle between body z and world z, rad."""
+        return float(math.acos(max(-1.0, min(1.0, self.data.xmat[self.body_id][8]))))
+
+    @property
+    def encoders(self) -> Encoders:
+        return Encoders(
+            pos_rad=np.array([self._sensor(f"enc_{w}_pos")[0] for w in WHEELS]),
+            vel_rad_s=np.array([self._sensor(f"enc_{w}_vel")[0] for w in WHEELS]),
+        )
+
+    @property
+    def imu(self) -> Imu:
+        return Imu(quat=self._sensor("imu_quat"), gyro_rad_s=self._sensor("imu_gyro"),
+                   accel_m_s2=self._sensor("imu_accel"))
+
+    @property
+    def held(self) -> bool:
+        """True while the brake is latched (after ``hold()``, until the next command)."""
+        return self._held
+
+    # ---- commands --------------------------------------------------------------------------
+    def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
+        """Command left and right wheel speeds (rad/s, + drives forward), clipped to the
+        actuator range."""
+        lim = self.max_wheel_speed_rad_s
+        left = float(np.clip(left_rad_s, -lim, lim))
+        right = float(np.clip(right_rad_s, -lim, lim))
+        for w in LEFT:
+            self.data.ctrl[self._act[w]] = left
+        for w in RIGHT:
+            self.data.ctrl[self._act[w]] = right
+        self._held = False
+
+    def wheel_speeds_for(self, v_m_s: float, omega_rad_s: float) -> tuple[float, float]:
+        """Skid-steer kinematics: body speed (m/s) and yaw rate (rad/s, CCW) -> left, right
+        wheel speeds (rad/s)."""
+        half = 0.5 * self.track_m * self.skid_factor
+        return ((v_m_s - omega_rad_s * half) / self.wheel_radius_m,
+                (v_m_s + omega_rad_s * half) / self.wheel_radius_m)
+
+    def drive(self, v_m_s: float, omega_rad_s: float) -> None:
+        """Drive at forward speed ``v_m_s`` (m/s) and yaw rate ``omega_rad_s`` (rad/s, CCW)."""
+        self.set_wheel_speeds(*self.wheel_speeds_for(v_m_s, omega_rad_s))
+
+    def hold(self) -> None:
+        """Brake: zero wheel speed, and latch each wheel's servo target at its present angle
+        (discarding any lag built up while driving or stalled), so the wheels hold position."""
+        for w in WHEELS:
+            self.data.ctrl[self._act[w]] = 0.0
+            self.data.act[self._act_adr[w]] = self.data.qpos[self._jnt_qadr[w]]
+        self._held = True
+
+    def release_windup(self, max_lag_rad: float = 0.5) -> None:
+        """Anti-windup: keep each wheel's servo target within ``max_lag_rad`` of its angle, so a
+        wheel stalled against a rock does not store a long unwind. Call once per control step."""
+        for w in WHEELS:
+            q = self.data.qpos[self._jnt_qadr[w]]
+            a = self._act_adr[w]
+            self.data.act[a] = min(max(self.data.act[a], q - max_lag_rad), q + max_lag_rad)
+
+    # ---- contacts --------------------------------------------------------------------------
+    def rock_contacts(self) -> list[int]:
+        """Geom ids of the rocks touched (penetrating contact) by any rover geom this step,
+        sorted, unique. Names: ``mujoco.mj_id2name(model, mjOBJ_GEOM, id)`` = ``rock_<i>``."""
+        n = self.data.ncon
+        if n == 0:
+            return []
+        con = self.data.contact
+        g1 = np.asarray(con.geom1[:n])
+        g2 = np.asarray(con.geom2[:n])
+        touching = np.asarray(con.dist[:n]) <= 0.0
+        hit1 = touching & self._is_rover_geom[g2] & self.is_rock_geom[g1]
+        hit2 = touching & self._is_rover_geom[g1] & self.is_rock_geom[g2]
+        return sorted({int(g) for g in np.concatenate([g1[hit1], g2[hit2]])})
+
+    def rock_contact_indices(self) -> list[int]:
+        """Like ``rock_contacts`` but the rocks' indices ``i`` in the arena's rock arrays."""
+        out = []
+        for g in self.rock_contacts():
+            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g)
+            out.append(int(name[len(ROCK_PREFIX):]))
+        return out
