@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -63,7 +64,7 @@ def check_path(cm: np.ndarray, mpp: float, path: np.ndarray, start, goal, cost_m
     assert path.ndim == 2 and path.shape[1] == 2 and np.issubdtype(path.dtype, np.integer)
     assert tuple(path[0]) == tuple(start) and tuple(path[-1]) == tuple(goal)
     total = 0.0
-    for a, b in zip(path[:-1], path[1:], strict=True):
+    for a, b in itertools.pairwise(path):
         e = move_cost(cm, mpp, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])))
         assert math.isfinite(e), f"blocked or corner-cutting move {a} -> {b}"
         total += e
@@ -219,18 +220,24 @@ def test_goal_cell_blocked_then_cleared():
 
 
 def test_cost_below_heuristic_scale_restarts_and_stays_exact():
-    # Every cell costs 3 so h is scaled by 3; lowering cells to 1 would make h inadmissible.
-    rng = np.random.default_rng(7)
-    cm = np.full((25, 25), 3.0, dtype=np.float32)
-    cm[rng.random(cm.shape) < 0.2] = np.inf
-    cm[0, 0] = cm[24, 24] = 3.0
-    p = DStarLite(cm, 1.0, (0, 0), (24, 24))
+    # Every cell costs 3 so h is scaled by 3; lowering cells to 1 would make h inadmissible
+    # (without a restart this map replans to 82.0 m where the optimum is 56.4 m).
+    rng = np.random.default_rng(0)
+    cm = np.full((30, 30), 3.0, dtype=np.float32)
+    p = DStarLite(cm, 1.0, (0, 0), (29, 29))
     assert_matches(p, cm, 1.0)
-    cells = np.stack([np.arange(25), np.arange(25)], axis=1)
+    cells = np.argwhere(rng.random(cm.shape) < 0.5)
     cm[cells[:, 0], cells[:, 1]] = 1.0
     p.update_cells(cells, 1.0)
-    res = assert_matches(p, cm, 1.0)
-    assert res.cost_m == pytest.approx(24 * SQRT2)
+    assert_matches(p, cm, 1.0)
+    # And a clear diagonal band costs exactly its length.
+    i = np.arange(29)
+    band = np.concatenate([np.stack([np.arange(30), np.arange(30)], axis=1),
+                           np.stack([i, i + 1], axis=1), np.stack([i + 1, i], axis=1)])
+    cm[:] = 3.0
+    cm[band[:, 0], band[:, 1]] = 0.5
+    p.update_cells(np.argwhere(np.ones(cm.shape, bool)), cm.ravel())
+    assert assert_matches(p, cm, 1.0).cost_m == pytest.approx(29 * SQRT2 * 0.5)
 
 
 def test_replan_is_incremental():

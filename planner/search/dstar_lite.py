@@ -29,6 +29,8 @@ import numpy as np
 from planner.errors import InputError
 
 _SQRT2 = math.sqrt(2.0)
+# Relative shrink of the heuristic (see DStarLite._reset); keeps it consistent.
+_H_DEFLATE = 1e-6
 _INF = np.inf
 
 # 8-neighbour offsets; the first four are orthogonal.
@@ -222,12 +224,13 @@ def _compute_shortest_path(cost, g, rhs, hk1, hk2, hcell, hpos, hsize, rows, col
                 e = _edge(cost, rows, cols, mpp, ur, uc, k, dr, dc)
                 if e < _INF:
                     s = (ur + dr[k]) * cols + uc + dc[k]
-                    if s != goal:
-                        v = e + g[u]
-                        if v < rhs[s]:
-                            rhs[s] = v
-                    _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, s, start, cols,
-                                   hscale, km)
+                    v = e + g[u]
+                    # Only a lowered rhs can change s's status or key; a stale key of an
+                    # unchanged s stays a valid lower bound, so skip the heap work.
+                    if s != goal and v < rhs[s]:
+                        rhs[s] = v
+                        _update_vertex(g, rhs, hk1, hk2, hcell, hpos, hsize, s, start, cols,
+                                       hscale, km)
         else:
             # Underconsistent: raise g to inf; predecessors that relied on u look again.
             expanded += 1
@@ -375,8 +378,13 @@ class DStarLite:
     def _reset(self) -> None:
         """Initialize(): empty queue, km = 0, only the goal is locally inconsistent."""
         finite = self._cost[np.isfinite(self._cost)]
-        # Least finite cost keeps the octile heuristic admissible and consistent.
-        self._hscale = self._mpp * (float(finite.min()) if finite.size else 1.0)
+        # Least finite cost keeps the octile heuristic admissible and consistent. It is shrunk
+        # by _H_DEFLATE because with free cells at the least cost h is often exact, so a
+        # vertex's k1 ties the start's in exact arithmetic and k2 must decide; rounding can
+        # flip such a tie and end the search before a stale vertex the path relies on is
+        # repaired. Shrinking h turns those ties into a margin far above rounding error.
+        self._hcost = float(finite.min()) if finite.size else 1.0
+        self._hscale = self._mpp * self._hcost * (1.0 - _H_DEFLATE)
         self._km = 0.0
         self._g.fill(np.inf)
         self._rhs.fill(np.inf)
@@ -445,7 +453,8 @@ class DStarLite:
             raise InputError(f"cells_rc must lie inside the {self._rows} x {self._cols} costmap")
         _check_costs("new_costs", costs)
         flat = cells[:, 0] * self._cols + cells[:, 1]
-        if np.isfinite(costs).any() and costs[np.isfinite(costs)].min() * self._mpp < self._hscale:
+        fin = costs[np.isfinite(costs)]
+        if fin.size and fin.min() < self._hcost:
             # A cost below the heuristic's scale would make h inadmissible: search afresh.
             self._cost[flat] = costs
             self._reset()

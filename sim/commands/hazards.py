@@ -1,0 +1,106 @@
+"""``rover-mission hazards IMAGE --mpp M --out DIR``: MSER hazard detection alone.
+
+Writes ``hazards.geojson`` (a FeatureCollection, one Polygon per hazard in pixel coordinates
+``(col, row)``, vertices at the centres of the region's boundary cells) and ``hazard_mask.png``
+(255 = hazard), both atomically. 16-bit images are stretched to 8 bits between their 0.5 and
+99.5 percentiles before MSER (see ``planner.hazards``).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from planner.atomic import atomic_write_json, atomic_write_with
+from planner.errors import InputError
+from planner.frames import GridFrame
+from planner.hazards import HazardMap, HazardParams, detect_hazards
+from planner.imageio import load_image
+from sim.commands._common import positive_float, run_dir, say
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("hazards", help="detect craters, rocks and mounds (MSER) in an orbital "
+                       "image", description=__doc__)
+    p.add_argument("image", help="orbital image (PNG, GeoTIFF, JPEG2000; 8 or 16 bit)")
+    p.add_argument("--mpp", type=positive_float,
+                   help="metres per pixel (required unless the image is a GeoTIFF with a scale)")
+    p.add_argument("--min-diameter", type=positive_float, default=HazardParams.min_diameter_m,
+                   metavar="M", help="smallest obstacle in metres (default %(default)s)")
+    p.add_argument("--max-diameter", type=positive_float, default=HazardParams.max_diameter_m,
+                   metavar="M", help="features wider than this are terrain, not obstacles "
+                   "(default %(default)s)")
+    p.add_argument("--sun-azimuth", type=float, default=None, metavar="DEG",
+                   help="sun azimuth, degrees clockwise from image up, for the kind guess "
+                   "(default: estimated from the image)")
+    p.add_argument("--out", help="output folder (default logs/hazards-<time>)")
+    p.set_defaults(func=main)
+
+
+def geojson(hm: HazardMap) -> dict:
+    """FeatureCollection of the hazards; geometry in pixel (col, row), centre also in metres."""
+    frame = GridFrame(shape=hm.occupancy.shape, mpp=hm.mpp)
+    features = []
+    for i, r in enumerate(hm.regions):
+        ring = r.outline_px().astype(float)
+        if len(ring) < 3:  # a one- or two-cell-wide sliver: use its cells' bounding box
+            (c0, r0), (c1, r1) = r.pixels.min(axis=0), r.pixels.max(axis=0)
+            ring = np.array([[c0, r0], [c1, r0], [c1, r1], [c0, r1]], float)
+        coords = [[float(x), float(y)] for x, y in ring]
+        coords.append(coords[0])  # GeoJSON rings are closed
+        centre_m = frame.px_to_m(np.array(r.center_px))
+        features.append({
+            "type": "Feature",
+            "id": i + 1,
+            "geometry": {"type": "Polygon", "coordinates": [coords]},
+            "properties": {
+                "kind": r.kind,
+                "polarity": r.polarity,
+                "centre_px": [round(r.center_px[0], 2), round(r.center_px[1], 2)],
+                "centre_m": [round(float(centre_m[0]), 3), round(float(centre_m[1]), 3)],
+                "equivalent_diameter_m": round(r.equivalent_diameter_m, 3),
+                "area_px": len(r.pixels),
+            },
+        })
+    params = hm.params_dict()
+    params["stretch_percentiles"] = list(params["stretch_percentiles"])
+    return {"type": "FeatureCollection", "features": features,
+            "properties": {"coordinates": "pixel (col, row), row 0 at the top (north)",
+                           "mpp": hm.mpp, "shape": list(hm.occupancy.shape),
+                           "sun_azimuth_deg": hm.sun_azimuth_deg, "params": params,
+                           "counts": hm.counts}}
+
+
+def _write_png(path: Path, mask: np.ndarray) -> None:
+    def writer(tmp: Path) -> None:
+        if not cv2.imwrite(str(tmp), np.where(mask, 255, 0).astype(np.uint8)):
+            raise InputError(f"{path}: could not write the PNG")
+    atomic_write_with(path, writer)
+
+
+def main(args: Any) -> int:
+    img = load_image(args.image, args.mpp)
+    params = HazardParams(min_diameter_m=args.min_diameter, max_diameter_m=args.max_diameter,
+                          sun_azimuth_deg=args.sun_azimuth)
+    out = run_dir(args.out, "hazards")
+    say(f"hazards: {img.source} ({img.shape[1]} x {img.shape[0]} px, {img.mpp:g} m/px)")
+    t0 = time.perf_counter()
+    hm = detect_hazards(img.pixels, img.mpp, params)
+    dt = time.perf_counter() - t0
+    gj_path = out / "hazards.geojson"
+    mask_path = out / "hazard_mask.png"
+    atomic_write_json(gj_path, geojson(hm), indent=None)
+    _write_png(mask_path, hm.occupancy)
+    c = hm.counts
+    sun = "unknown" if hm.sun_azimuth_deg is None else f"{hm.sun_azimuth_deg:.0f} deg"
+    say(f"  {c['total']} hazards in {dt:.2f} s: {c['crater']} crater, {c['rock']} rock, "
+        f"{c['mound']} mound, {c['unknown']} unknown; {c['terrain_dropped']} terrain-size "
+        f"regions dropped; sun azimuth {sun}")
+    say(f"  occupancy {100.0 * hm.occupancy.mean():.2f} % of the image")
+    say(f"  wrote {gj_path}")
+    say(f"  wrote {mask_path}")
+    return 0

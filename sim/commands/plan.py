@@ -1,0 +1,119 @@
+"""``rover-mission plan``: the paper's LZ-path-goal optimisation on an image (or the default scene)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planner.atomic import atomic_write_json
+from planner.config import OBJECTIVES, OPTIMIZERS, load_config
+from planner.errors import InputError
+from planner.frames import GridFrame
+from planner.imageio import load_image
+from planner.mission import Plan, plan_mission
+from planner.overlay import draw_plan, write_png
+from sim.commands._common import parse_xy, positive_float, run_dir, say
+
+DEFAULT_SUN_ELEVATION_DEG = 30.0
+DEFAULT_SUN_AZIMUTH_DEG = 90.0
+
+
+def add_plan_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("image", nargs="?", help="orbital image (PNG, GeoTIFF, JPEG2000); "
+                   "omit to plan on the built-in default scene")
+    p.add_argument("--mpp", type=positive_float, help="metres per pixel (required unless the "
+                   "image is a GeoTIFF with a pixel scale)")
+    p.add_argument("--pit-center", metavar="X,Y", help="pit centre in pixels (col,row); default: "
+                   "found automatically near the image centre")
+    p.add_argument("--pit-center-m", metavar="X,Y", help="pit centre in site metres (x east, "
+                   "y north from the image centre)")
+    p.add_argument("--optimizer", choices=OPTIMIZERS, help="default from the config: field")
+    p.add_argument("--objective", choices=OBJECTIVES, help="default from the config: at-least")
+    p.add_argument("--config", help="mission config TOML (requirement, band, footprints, SA)")
+    p.add_argument("--seed", type=int, default=0, help="seed for LZ sampling and SA (default 0)")
+    p.add_argument("--scene-seed", type=int, default=0,
+                   help="seed of the built-in scene when no image is given (default 0)")
+    p.add_argument("--sun-elevation", type=float, default=DEFAULT_SUN_ELEVATION_DEG,
+                   help="built-in scene: sun elevation in degrees (default 30)")
+    p.add_argument("--sun-azimuth", type=float, default=DEFAULT_SUN_AZIMUTH_DEG,
+                   help="built-in scene: sun azimuth in degrees clockwise from north (default 90)")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("plan", help="choose LZ, route and rim goal from an orbital image",
+                       description=__doc__)
+    add_plan_arguments(p)
+    p.add_argument("--out", help="output folder (default logs/plan-<time>)")
+    p.set_defaults(func=main)
+
+
+def builtin_image(scene_seed: int, sun_elevation_deg: float, sun_azimuth_deg: float):
+    """The default scene's orbital image (the planner sees only this) and its scene."""
+    from sim.scene import SceneParams, generate_scene, render_orbital
+
+    scene = generate_scene(SceneParams(seed=scene_seed))
+    image = render_orbital(scene, sun_elevation_deg=sun_elevation_deg,
+                           sun_azimuth_deg=sun_azimuth_deg)
+    return image, scene
+
+
+def make_plan(args: argparse.Namespace) -> tuple[Plan, np.ndarray, dict[str, Any]]:
+    """Load or render the image, plan, and return (plan, image, provenance)."""
+    cfg = load_config(args.config)
+    changes = {k: v for k, v in (("optimizer", args.optimizer), ("objective", args.objective))
+               if v is not None}
+    cfg = cfg.replace(**changes) if changes else cfg
+    scene = None
+    if args.image is None:
+        if args.mpp is not None:
+            raise InputError("--mpp applies to a given IMAGE; the built-in scene has its own scale")
+        say(f"built-in scene: seed {args.scene_seed}, sun elevation {args.sun_elevation:g} deg, "
+            f"azimuth {args.sun_azimuth:g} deg")
+        t0 = time.perf_counter()
+        image, scene = builtin_image(args.scene_seed, args.sun_elevation, args.sun_azimuth)
+        mpp = scene.frame.mpp
+        source = "builtin"
+        provenance: dict[str, Any] = {
+            "builtin_scene": {"seed": args.scene_seed, "sun_elevation_deg": args.sun_elevation,
+                              "sun_azimuth_deg": args.sun_azimuth},
+            "scene_s": round(time.perf_counter() - t0, 3)}
+    else:
+        img = load_image(args.image, args.mpp)
+        image, mpp, source = img.pixels, img.mpp, img.source
+        provenance = {"image": {"path": str(Path(args.image).resolve()), "mpp": mpp,
+                                "mpp_from": img.mpp_from}}
+    frame = GridFrame(image.shape[:2], mpp)
+    centre = parse_xy(args.pit_center, "--pit-center")
+    centre_m = parse_xy(args.pit_center_m, "--pit-center-m")
+    if centre is not None and centre_m is not None:
+        raise InputError("give --pit-center or --pit-center-m, not both")
+    if centre_m is not None:
+        centre = tuple(float(v) for v in frame.m_to_px(np.array(centre_m)))
+    say(f"planning: optimizer {cfg.optimizer}, objective {cfg.objective}, "
+        f"requirement {cfg.requirement_m:g} m")
+    plan = plan_mission(image, mpp, cfg, pit_center_px=centre, seed=args.seed, progress=True,
+                        log=say, source=source)
+    plan.scene = scene  # kept in memory for `run` (the simulator's truth); never in plan.json
+    return plan, image, provenance
+
+
+def write_plan(plan: Plan, image: np.ndarray, provenance: dict[str, Any], out: Path) -> dict:
+    doc = plan.to_dict()
+    doc["provenance"] = provenance
+    paths = {"plan": atomic_write_json(out / "plan.json", doc),
+             "overlay": write_png(out / "plan_overlay.png", draw_plan(image, plan))}
+    return paths
+
+
+def main(args: argparse.Namespace) -> int:
+    out = run_dir(args.out, "plan")
+    plan, image, prov = make_plan(args)
+    paths = write_plan(plan, image, prov, out)
+    say(plan.summary())
+    for name, path in paths.items():
+        say(f"{name:>8}: {path}")
+    return 0
