@@ -13,8 +13,10 @@
   angle and a stiff PD servo tracks that angle under a 10 N m torque limit. So the wheel speed
   has no steady-state error under load, and a zero command latches the wheel angle: that is
   the brake (a plain `velocity` actuator is no brake; it creeps downhill, see NOTES).
-  sim/rover.py resets the activation to the measured angle when braking so a stalled wheel
-  does not unwind its accumulated error when released.
+  sim/rover.py resets the activation to the measured angle when braking, and keeps it within
+  0.5 rad of the angle on every drive command (anti-windup), so a torque-limited wheel does not
+  unwind an accumulated error later. Wheel-ground friction (~2 N m at the wheel) is well under
+  the 10 N m limit, so on open ground a wheel slips before it stalls.
 
   Geom groups: 1 = rover (so ray casts exclude it by group), 0 = terrain, 3 = rocks.
 -->

@@ -184,7 +184,8 @@ def add_physics_options(spec: mujoco.MjSpec) -> None:
     spec.option.gravity = [0.0, 0.0, -LUNAR_GRAVITY_M_S2]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     # Elliptic friction cones with a high impratio make static friction stiff: with the
-    # default pyramidal cones a braked rover slid 0.34 mm/s on a 10 deg slope (0.02 mm/s with these).
+    # default pyramidal cones a braked rover slid 0.34 mm/s on a 10 deg slope (0.02 mm/s
+    # with these).
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
 

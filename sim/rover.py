@@ -9,16 +9,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from sim.arena import GROUP_ROCKS, ROCK_PREFIX
+from sim.assets import model_path
 
 WHEELS = ("fl", "fr", "rl", "rr")
 LEFT = ("fl", "rl")
 RIGHT = ("fr", "rr")
 CHASSIS_BODY = "chassis"
+# Skid-steer track scaling. Four fixed wheels must scrub sideways to turn, and MuJoCo's soft
+# friction loses more to that scrub than a Coulomb point-contact model (which predicts a yaw
+# rate of b^2 / (a^2 + b^2) = 0.59 of the no-slip value for this geometry): measured on flat
+# regolith at dt = 5 ms the yaw rate was 0.26-0.35 of (vR - vL) / track for turns in place and
+# on the move. 3.3 brings it to 0.85-0.95 (in place) and 1.0-1.15 (driving at 0.5 m/s);
+# a path follower should still close the loop on heading. (Part of the loss: while the wheels
+# slide sideways MuJoCo's convex contact model lifts them, so they chatter at ~0.2 mm; seen
+# on a plane too, and under Earth gravity, so it is the contact model, not the hfield.)
+SKID_FACTOR = 3.3
 FREE_JOINT = "chassis_free"
 
 
@@ -50,6 +61,15 @@ class Imu:
     accel_m_s2: np.ndarray
 
 
+def rover_clearance_m(rover_xml: Path | str | None = None) -> float:
+    """Ground clearance (m) of the rover model on flat ground, without building a world: for
+    choosing which rocks matter (taller than this) before the arena is built."""
+    spec = mujoco.MjSpec.from_file(str(rover_xml or model_path("rover.xml")))
+    m = spec.compile()
+    box = m.geom("chassis_box")
+    return float(m.geom("wheel_fl").size[0] + box.pos[2] - box.size[2])
+
+
 class Rover:
     """Named accessors and commands for the rover inside a compiled world."""
 
@@ -62,6 +82,8 @@ class Rover:
         self._vadr = int(free.dofadr[0])
         self._act = {w: model.actuator(f"wheel_{w}").id for w in WHEELS}
         self._act_adr = {w: int(model.actuator_actadr[i]) for w, i in self._act.items()}
+        self._left_ids = tuple(self._act[w] for w in LEFT)
+        self._right_ids = tuple(self._act[w] for w in RIGHT)
         self._jnt_qadr = {w: int(model.joint(f"wheel_{w}").qposadr[0]) for w in WHEELS}
         self._sens = {name: (int(model.sensor(name).adr[0]), int(model.sensor(name).dim[0]))
                       for name in ("imu_quat", "imu_gyro", "imu_accel",
@@ -76,10 +98,8 @@ class Rover:
         self.clearance_m = self.wheel_radius_m + float(box.pos[2] - box.size[2])
         self.axle_height_m = self.wheel_radius_m
         self.max_wheel_speed_rad_s = float(model.actuator_ctrlrange[self._act["fl"], 1])
-        # Skid-steer: with four fixed wheels the yaw rate falls short of the no-slip estimate
-        # omega = (vR - vL) / track, because the wheels must scrub sideways. Scale the track by
-        # this factor (>= 1, measured on flat regolith, see tests/test_rover_physics.py).
-        self.skid_factor = 1.0
+        # Effective track = track_m * skid_factor (see SKID_FACTOR); a run may recalibrate it.
+        self.skid_factor = SKID_FACTOR
         # The rover's geoms (chassis and wheels) and the rock geoms, for contact attribution.
         bodies = {self.body_id, *(model.body(f"wheel_{w}").id for w in WHEELS)}
         self.geom_ids = np.flatnonzero(np.isin(model.geom_bodyid, list(bodies)))
@@ -157,13 +177,16 @@ class Rover:
         """Command left and right wheel speeds (rad/s, + drives forward), clipped to the
         actuator range."""
         lim = self.max_wheel_speed_rad_s
-        left = float(np.clip(left_rad_s, -lim, lim))
-        right = float(np.clip(right_rad_s, -lim, lim))
-        for w in LEFT:
-            self.data.ctrl[self._act[w]] = left
-        for w in RIGHT:
-            self.data.ctrl[self._act[w]] = right
+        # Plain min/max: this runs every control step and np.clip on scalars costs ~us.
+        left = min(max(float(left_rad_s), -lim), lim)
+        right = min(max(float(right_rad_s), -lim), lim)
+        ctrl = self.data.ctrl
+        for i in self._left_ids:
+            ctrl[i] = left
+        for i in self._right_ids:
+            ctrl[i] = right
         self._held = False
+        self.release_windup()
 
     def wheel_speeds_for(self, v_m_s: float, omega_rad_s: float) -> tuple[float, float]:
         """Skid-steer kinematics: body speed (m/s) and yaw rate (rad/s, CCW) -> left, right
@@ -186,7 +209,9 @@ class Rover:
 
     def release_windup(self, max_lag_rad: float = 0.5) -> None:
         """Anti-windup: keep each wheel's servo target within ``max_lag_rad`` of its angle, so a
-        wheel stalled against a rock does not store a long unwind. Call once per control step."""
+        wheel stalled against a rock does not store a long unwind. ``set_wheel_speeds`` and
+        ``drive`` call it; 0.5 rad of lag already saturates the 10 N m torque limit, so it
+        never limits normal driving."""
         for w in WHEELS:
             q = self.data.qpos[self._jnt_qadr[w]]
             a = self._act_adr[w]

@@ -18,6 +18,7 @@ from planner.errors import InputError
 from sim.arena import Arena, HeightfieldView
 from sim.assets import model_path
 from sim.rover import FREE_JOINT, WHEELS, Rover
+from sim.sensors import HazardSensor, HazardSensorConfig
 
 
 def _quat_from_zyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
@@ -95,7 +96,11 @@ class World:
         mujoco.mj_forward(self.model, self.data)
         rv.hold()
         if settle_s > 0:
-            self.step(int(round(settle_s / self.timestep_s)))
+            self.step(round(settle_s / self.timestep_s))
+
+    def hazard_sensor(self, config: HazardSensorConfig | None = None) -> HazardSensor:
+        """A forward hazard sensor on this world's rover."""
+        return HazardSensor(self.model, self.data, self.rover, config, self.hfield)
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics steps (``n * timestep_s`` seconds)."""

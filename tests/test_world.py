@@ -1,0 +1,183 @@
+"""World assembly: heightfield placement in the site frame, rock placement, model constants,
+named accessors, corridor filter."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from planner.errors import InputError
+from planner.frames import GridFrame
+from sim.arena import (
+    GROUP_ROCKS,
+    GROUP_TERRAIN,
+    Arena,
+    HeightfieldView,
+    Rocks,
+    TerrainPatch,
+    corridor_mask,
+)
+from sim.rover import WHEELS
+from sim.world import World
+
+
+def _ray_down(world: World, x: float, y: float, group: int) -> tuple[float, int]:
+    """Height of the first surface of ``group`` under site (x, y), by a MuJoCo ray cast."""
+    mask = np.zeros(6, dtype=np.uint8)
+    mask[group] = 1
+    gid = np.array([-1], dtype=np.int32)
+    top = 1000.0
+    d = mujoco.mj_ray(world.model, world.data, np.array([x, y, top]), np.array([0, 0, -1.0]),
+                      mask, 1, -1, gid)
+    return (top - d if d >= 0 else math.nan), int(gid[0])
+
+
+def test_hfield_bump_is_at_its_site_coordinates():
+    # Asymmetric window (rows != cols), off-origin centre, 0.5 m cells: a row flip, a
+    # transposition, a half-cell offset or a wrong span would all move the bump.
+    rows, cols, mpp = 41, 61, 0.5
+    centre = (120.0, -35.5)
+    elev = np.full((rows, cols), 3.0, dtype=np.float32)
+    bump_col, bump_row = 45, 9          # north-east quadrant
+    elev[bump_row, bump_col] = 5.5
+    elev[30, 5] = 2.0                   # a pit in the south-west, to fix the scale's base
+    patch = TerrainPatch(elev, mpp, centre)
+    world = World(Arena(patch))
+    bx, by = GridFrame((rows, cols), mpp).px_to_m(np.array([bump_col, bump_row])) + centre
+    z, gid = _ray_down(world, bx, by, GROUP_TERRAIN)
+    assert gid == world.model.geom("terrain").id
+    assert z == pytest.approx(5.5, abs=1e-4)
+    # One cell away in each direction the ground is back at 3 m.
+    for dx, dy in ((mpp, 0), (-mpp, 0), (0, mpp), (0, -mpp)):
+        assert _ray_down(world, bx + dx, by + dy, GROUP_TERRAIN)[0] == pytest.approx(3.0, abs=1e-4)
+    # Halfway to a neighbour the surface is halfway up (linear along the cell edge).
+    assert _ray_down(world, bx + mpp / 2, by, GROUP_TERRAIN)[0] == pytest.approx(4.25, abs=1e-3)
+    px, py = GridFrame((rows, cols), mpp).px_to_m(np.array([5, 30])) + centre
+    assert _ray_down(world, px, py, GROUP_TERRAIN)[0] == pytest.approx(2.0, abs=1e-4)
+    # The helper agrees at cell centres and along edges.
+    assert patch.terrain_height_m(bx, by) == pytest.approx(5.5)
+    assert patch.terrain_height_m(bx + mpp / 2, by) == pytest.approx(4.25)
+    # Outer extent: the corner vertices are at the window's outer cell centres.
+    xmin, xmax, ymin, ymax = patch.bounds_m
+    assert xmax - xmin == pytest.approx((cols - 1) * mpp)
+    assert (xmin + xmax) / 2 == pytest.approx(centre[0])
+    assert (ymin + ymax) / 2 == pytest.approx(centre[1])
+
+
+def test_heightfield_view_reads_back_the_patch():
+    rng = np.random.default_rng(3)
+    elev = rng.normal(0.0, 2.0, (33, 47)).astype(np.float32)
+    patch = TerrainPatch(elev, 1.5, (-10.0, 7.0))
+    world = World(Arena(patch))
+    view = HeightfieldView(world.model)
+    x = rng.uniform(patch.bounds_m[0], patch.bounds_m[1], 200)
+    y = rng.uniform(patch.bounds_m[2], patch.bounds_m[3], 200)
+    np.testing.assert_allclose(view.height_m(x, y), patch.terrain_height_m(x, y), atol=1e-4)
+    assert view.mpp == pytest.approx(1.5)
+
+
+def test_terrain_height_bilinear_on_a_plane_is_exact():
+    frame = GridFrame((21, 31), 2.0)
+    cols, rows = np.meshgrid(np.arange(31), np.arange(21))
+    xy = frame.px_to_m(np.stack([cols, rows], axis=-1))
+    elev = (0.1 * xy[..., 0] - 0.05 * xy[..., 1] + 4.0).astype(np.float32)
+    patch = TerrainPatch(elev, 2.0, (0.0, 0.0))
+    x = np.array([-13.3, 0.7, 22.1])
+    y = np.array([5.5, -1.2, 9.9])
+    np.testing.assert_allclose(patch.terrain_height_m(x, y), 0.1 * x - 0.05 * y + 4.0, atol=1e-5)
+
+
+def test_rocks_are_half_buried_with_visible_height_and_named():
+    n = 33
+    x = np.arange(n) - (n - 1) / 2
+    elev = np.tile(0.2 * x, (n, 1)).astype(np.float32)  # ~11 deg slope up to the east
+    patch = TerrainPatch(elev, 1.0)
+    rocks = Rocks(x_m=[3.0, -5.0, 8.0], y_m=[2.0, -4.0, 9.0], diameter_m=[0.8, 1.2, 0.5],
+                  height_m=[0.4, 0.5, 0.25])
+    world = World(Arena(patch, rocks))
+    for i in range(3):
+        g = world.model.geom(f"rock_{i}")
+        assert int(g.group[0]) == GROUP_ROCKS
+        ground = patch.terrain_height_m(rocks.x_m[i], rocks.y_m[i])
+        top, gid = _ray_down(world, rocks.x_m[i], rocks.y_m[i], GROUP_ROCKS)
+        assert gid == g.id
+        assert top - ground == pytest.approx(rocks.height_m[i], abs=1e-6)
+        assert g.size[0] == pytest.approx(rocks.diameter_m[i] / 2)
+    assert world.rover.is_rock_geom.sum() == 3
+    assert world.arena.rock_names == ["rock_0", "rock_1", "rock_2"]
+
+
+def test_world_constants_and_named_accessors():
+    world = World(Arena(TerrainPatch(np.zeros((9, 9), np.float32), 1.0)))
+    m = world.model
+    assert m.opt.timestep == pytest.approx(0.005)
+    np.testing.assert_allclose(m.opt.gravity, [0, 0, -1.62])
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    rv = world.rover
+    assert m.body_subtreemass[rv.body_id] == pytest.approx(40.0)
+    assert rv.wheel_radius_m == pytest.approx(0.15)
+    assert 0.15 <= rv.clearance_m <= 0.2
+    # Footprint over the wheels: about 1.0 m long, 0.9-1.0 m wide.
+    wheel_w = 2 * float(m.geom("wheel_fl").size[1])
+    assert rv.wheelbase_m + 2 * rv.wheel_radius_m == pytest.approx(1.0, abs=0.02)
+    assert 0.9 <= rv.track_m + wheel_w <= 1.0
+    for w in WHEELS:
+        assert m.actuator(f"wheel_{w}").id >= 0
+        assert m.sensor(f"enc_{w}_pos").id >= 0
+    # Chassis inertia is a real box's, not a point or a default.
+    box = m.body_inertia[rv.body_id]
+    assert box[2] > box[0] > 0
+    assert world.data.actuator("wheel_fl").ctrl.shape == (1,)
+    assert world.data.sensor("imu_quat").data.shape == (4,)
+
+
+def test_place_rover_aligns_to_slope_and_rejects_outside():
+    n = 33
+    x = np.arange(n) - (n - 1) / 2
+    elev = np.tile(np.tan(np.radians(15.0)) * x, (n, 1)).astype(np.float32)
+    world = World(Arena(TerrainPatch(elev, 1.0)))
+    world.place_rover(1.0, -2.0, yaw_rad=0.3)
+    pose = world.rover.pose
+    assert (pose.x, pose.y) == pytest.approx((1.0, -2.0), abs=0.05)
+    assert pose.yaw == pytest.approx(0.3, abs=1e-6)
+    assert math.degrees(world.rover.tilt_rad) == pytest.approx(15.0, abs=0.5)
+    with pytest.raises(InputError):
+        world.place_rover(100.0, 0.0)
+
+
+def test_corridor_mask_matches_brute_force():
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-50, 50, 1000)
+    y = rng.uniform(-50, 50, 1000)
+    line = np.array([[-40.0, -40.0], [0.0, 10.0], [30.0, 10.0], [45.0, 45.0]])
+    got = corridor_mask(x, y, line, width_m=8.0)
+    # Brute force: sample the polyline densely.
+    t = np.linspace(0, 1, 1500)[:, None]
+    dense = np.concatenate([a + t * (b - a) for a, b in itertools.pairwise(line)])
+    dmin = np.sqrt(((np.stack([x, y], 1)[:, None, :] - dense[None]) ** 2).sum(-1)).min(1)
+    sure = np.abs(dmin - 4.0) > 0.05  # away from the boundary, where sampling is exact enough
+    np.testing.assert_array_equal(got[sure], (dmin <= 4.0)[sure])
+    assert 0 < got.sum() < len(x)
+    # A margin (e.g. rock radius) widens it.
+    assert corridor_mask(x, y, line, 8.0, margin_m=2.0).sum() > got.sum()
+
+
+def test_bad_inputs_raise_input_error():
+    with pytest.raises(InputError):
+        TerrainPatch(np.zeros(5, np.float32), 1.0)
+    with pytest.raises(InputError):
+        TerrainPatch(np.zeros((5, 5), np.float32), 0.0)
+    bad = np.zeros((5, 5), np.float32)
+    bad[2, 2] = np.nan
+    with pytest.raises(InputError):
+        TerrainPatch(bad, 1.0)
+    with pytest.raises(InputError):
+        Rocks([0.0, 1.0], [0.0], [1.0], [0.5])
+    with pytest.raises(InputError):
+        Rocks([0.0], [0.0], [-1.0], [0.5])
+    with pytest.raises(InputError):
+        corridor_mask(np.zeros(3), np.zeros(3), np.zeros((3, 3)), 1.0)
