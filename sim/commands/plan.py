@@ -19,7 +19,7 @@ from planner.overlay import draw_plan, write_png
 from sim.commands._common import parse_xy, positive_float, run_dir, say
 
 DEFAULT_SUN_ELEVATION_DEG = 30.0
-DEFAULT_SUN_AZIMUTH_DEG = 90.0
+DEFAULT_SUN_AZIMUTH_DEG = 125.0  # a morning sun at 45 N (see sim.scene.render)
 
 
 def add_plan_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,7 +40,7 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sun-elevation", type=float, default=DEFAULT_SUN_ELEVATION_DEG,
                    help="built-in scene: sun elevation in degrees (default 30)")
     p.add_argument("--sun-azimuth", type=float, default=DEFAULT_SUN_AZIMUTH_DEG,
-                   help="built-in scene: sun azimuth in degrees clockwise from north (default 90)")
+                   help="built-in scene: sun azimuth in degrees clockwise from north (default 125)")
 
 
 def register(sub: Any) -> None:
@@ -104,8 +104,14 @@ def make_plan(args: argparse.Namespace) -> tuple[Plan, np.ndarray, dict[str, Any
 def write_plan(plan: Plan, image: np.ndarray, provenance: dict[str, Any], out: Path) -> dict:
     doc = plan.to_dict()
     doc["provenance"] = provenance
-    paths = {"plan": atomic_write_json(out / "plan.json", doc),
-             "overlay": write_png(out / "plan_overlay.png", draw_plan(image, plan))}
+    # The rover's own map (its C-space obstacles, True = blocked) travels with the plan: the
+    # simulated rover starts from what the planner knew, then adds what its sensor finds.
+    doc["rover_map"] = {"file": "rover_map.png", "meaning": "255 = blocked in the rover "
+                        "configuration space, same grid as the image"}
+    paths = {"overlay": write_png(out / "plan_overlay.png", draw_plan(image, plan)),
+             "rover_map": write_png(out / "rover_map.png",
+                                    plan.rover_obstacle.astype(np.uint8) * 255)}
+    paths["plan"] = atomic_write_json(out / "plan.json", doc)
     return paths
 
 
