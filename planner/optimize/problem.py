@@ -10,7 +10,7 @@ import numpy as np
 
 from planner.objective import Objective
 from planner.search.astar import AStarPlanner
-from planner.waypoints import simplify_path
+from planner.waypoints import simplify as simplify_path
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ def evaluate_path(index: int, start: tuple[int, int], goal: tuple[int, int],
     if path_rc is None:
         return unreachable(index, start, goal, expanded)
     wp = simplify_path(path_rc, obstacle, mpp)
-    return Evaluation(index, start, goal, path_rc, wp.polyline_rc, wp.grid_length_m,
+    return Evaluation(index, start, goal, path_rc, wp.polyline, wp.grid_length_m,
                       wp.polyline_length_m, float(cost_m), objective.energy(wp.polyline_length_m),
                       expanded)
 
