@@ -7,7 +7,8 @@ more where a layer adds cost (slope, sun, ...), ``inf`` where impassable; the pi
 
 Each layer is one concept: ``ObstacleLayer`` turns a mask (an occupancy grid or a C-space) into
 ``inf``; ``ArrayLayer`` adds a non-negative cost per metre from an array, scaled by a weight.
-Additions commute and ``inf + x = inf``, so the order of the layers does not matter.
+Layers add into a float64 accumulator that is rounded to float32 once at the end; additions
+commute and ``inf + x = inf``, so the order of the layers does not matter (up to rounding).
 """
 
 from __future__ import annotations
@@ -25,12 +26,12 @@ BASE_COST = 1.0
 
 @runtime_checkable
 class Layer(Protocol):
-    """Anything that can add itself into a float32 costmap in place."""
+    """Anything that can add itself into a costmap accumulator in place."""
 
     name: str
 
     def apply(self, cost: np.ndarray) -> None:
-        """Add this layer's cost per metre into ``cost`` (float32, modified in place)."""
+        """Add this layer's cost per metre into ``cost`` (float64, modified in place)."""
         ...
 
 
@@ -70,7 +71,7 @@ class ArrayLayer:
     name: str = "array"
 
     def __post_init__(self) -> None:
-        v = np.asarray(self.values, dtype=np.float32)
+        v = np.asarray(self.values, dtype=np.float64)
         if v.ndim != 2:
             raise InputError(f"cost layer {self.name!r} must be 2-D, got shape {v.shape}")
         if not np.isfinite(self.weight) or self.weight < 0:
@@ -84,17 +85,17 @@ class ArrayLayer:
     def apply(self, cost: np.ndarray) -> None:
         _check_shape(self.name, self.values, cost.shape)
         if self.weight != 0.0:
-            cost += np.float32(self.weight) * self.values
+            cost += self.weight * self.values
 
 
 def compose(layers: Iterable[Layer], shape: tuple[int, int]) -> np.ndarray:
     """Costmap of ``shape`` (float32, cost per metre): ``BASE_COST`` plus every layer."""
     if len(shape) != 2 or min(shape) < 1:
         raise InputError(f"costmap shape must be (rows, cols) >= 1, got {shape}")
-    cost = np.full(tuple(int(s) for s in shape), BASE_COST, dtype=np.float32)
+    cost = np.full(tuple(int(s) for s in shape), BASE_COST, dtype=np.float64)
     for layer in layers:
         layer.apply(cost)
-    return cost
+    return cost.astype(np.float32)
 
 
 def check_costmap(costmap: np.ndarray, mpp: float) -> np.ndarray:

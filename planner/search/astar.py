@@ -5,9 +5,11 @@ no corner cutting). Heuristic: octile distance * ``mpp`` * the least finite cost
 Every move costs at least ``mpp * step * c_min`` and octile distance is consistent for steps of
 1 and sqrt 2, so the heuristic is consistent and a node is final when first popped.
 
-``AStarPlanner`` owns the per-cell buffers (g, parent, closed) and reuses them across queries:
-a query records the cells it touched and resets only those, so it does not pay for allocating
-and clearing arrays the size of the grid (on 6.5 M cells that was most of the query time).
+``AStarPlanner`` owns the per-cell buffers (g, parent, and a state that is the closed flag or
+the heap slot) and reuses them across queries: a query records the cells it touched and resets
+only those, so it does not pay for allocating and clearing arrays the size of the grid (on
+6.5 M cells that was most of the query time). The open list is a 4-ary indexed heap with
+decrease-key (``planner.search._kernels``).
 
 Unreachable goals, and a start or goal off the grid or on an impassable cell, give a result
 with ``path=None`` and ``cost_m=inf`` rather than an exception: inside an optimiser over
@@ -28,11 +30,10 @@ from planner.errors import InputError
 from planner.search._kernels import (
     DC,
     DR,
-    STEP,
     SQRT2,
-    grow,
+    STEP,
     heap2_pop,
-    heap2_push,
+    heap2_sift_up,
     pad_costmap,
     trace_parents,
 )
@@ -52,12 +53,21 @@ class AStarResult:
         return self.path is not None
 
 
+# ``state`` per cell: OPEN_NONE never on the heap in this query, CLOSED expanded, >= 0 its slot
+# on the heap. One int32 array serves as both the closed flags and the heap's position index.
+OPEN_NONE = -1
+CLOSED = -2
+
+
 @nb.njit(cache=True)
-def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, closed, touched,
+def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, state, touched,
                   hk1, hk2, hn):
     """A* over the padded flat costmap ``cost`` (row length ``width``) from flat ``start`` to
-    ``goal``. Returns (cost_m, expanded, path as flat indices start..goal or empty, and the
-    heap arrays, which may have grown). Leaves ``g`` and ``closed`` as it found them."""
+    ``goal``. Returns (cost_m, expanded, path as flat indices start..goal or empty). Leaves
+    ``g`` and ``state`` as it found them. The heap arrays hold one slot per cell (decrease-key
+    keeps at most one entry per cell), so they never need to grow: growing would reassign
+    arrays inside the loop, and numba then refcounts them on every access (measured: 3/4 of
+    the time)."""
     offs = DR * width + DC
     gr = goal // width
     gc = goal - gr * width
@@ -74,15 +84,13 @@ def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, closed, touc
     dr0 = abs(sr - gr)
     dc0 = abs(start - sr * width - gc)
     h0 = hscale * (max(dr0, dc0) + (SQRT2 - 1.0) * min(dr0, dc0))
-    heap2_push(hk1, hk2, hn, size, h0, h0, start)
-    size += 1
+    heap2_sift_up(hk1, hk2, hn, state, 0, h0, h0, start)
+    size = 1
 
     while size > 0:
-        u = heap2_pop(hk1, hk2, hn, size)
+        u = heap2_pop(hk1, hk2, hn, state, size)
         size -= 1
-        if closed[u]:
-            continue  # lazy deletion: a stale copy of a node already expanded
-        closed[u] = 1
+        state[u] = CLOSED
         expanded += 1
         # Stop when the goal is POPPED. The paper's Alg. 2 stops when the goal is generated
         # as a successor, which can return a longer path: a cheaper route to the goal may still
@@ -97,26 +105,25 @@ def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, closed, touc
         for k in range(8):
             v = u + offs[k]
             cv = np.float64(cost[v])
-            if cv == np.inf or closed[v]:
+            sv = state[v]
+            if cv == np.inf or sv == CLOSED:
                 continue
             if k >= 4 and (cost[u + DR[k] * width] == np.inf or cost[u + DC[k]] == np.inf):
                 continue  # no corner cutting between two blocked orthogonal neighbours
             ng = gu + mpp * STEP[k] * (cu + cv) * 0.5
             if ng < g[v]:
-                if g[v] == np.inf:
-                    touched[n_touched] = v
-                    n_touched += 1
                 g[v] = ng
                 parent[v] = u
                 adr = abs(ur + DR[k] - gr)
                 adc = abs(uc + DC[k] - gc)
                 h = hscale * (max(adr, adc) + (SQRT2 - 1.0) * min(adr, adc))
-                if size == hn.size:
-                    hk1 = grow(hk1)
-                    hk2 = grow(hk2)
-                    hn = grow(hn)
-                heap2_push(hk1, hk2, hn, size, ng + h, h, v)
-                size += 1
+                if sv == OPEN_NONE:
+                    touched[n_touched] = v
+                    n_touched += 1
+                    sv = size
+                    size += 1
+                # A new node enters at the bottom; a known one has a lower key now: sift up.
+                heap2_sift_up(hk1, hk2, hn, state, sv, ng + h, h, v)
 
     if found:
         cost_m = g[goal]
@@ -124,12 +131,12 @@ def _astar_kernel(cost, width, start, goal, mpp, hscale, g, parent, closed, touc
     else:
         cost_m = np.inf
         path = np.empty(0, dtype=np.int64)
-    # Reset only what this query touched (every cell with a finite g; closed cells among them).
+    # Reset only what this query touched (every cell that got a finite g).
     for i in range(n_touched):
         v = touched[i]
         g[v] = np.inf
-        closed[v] = 0
-    return cost_m, expanded, path, hk1, hk2, hn
+        state[v] = OPEN_NONE
+    return cost_m, expanded, path
 
 
 def _as_cell(name: str, cell: Sequence[int] | np.ndarray) -> tuple[int, int]:
@@ -161,12 +168,12 @@ class AStarPlanner:
         n = self._cost.size
         self._g = np.full(n, np.inf, dtype=np.float64)
         self._parent = np.full(n, -1, dtype=np.int32)
-        self._closed = np.zeros(n, dtype=np.uint8)
+        self._state = np.full(n, OPEN_NONE, dtype=np.int32)
         self._touched = np.empty(n, dtype=np.int32)
-        cap = max(1024, n // 64)  # grows by doubling inside the kernel when needed
-        self._hk1 = np.empty(cap, dtype=np.float64)
-        self._hk2 = np.empty(cap, dtype=np.float64)
-        self._hn = np.empty(cap, dtype=np.int32)
+        # One heap slot per cell; np.empty pages are only committed once a query uses them.
+        self._hk1 = np.empty(n, dtype=np.float64)
+        self._hk2 = np.empty(n, dtype=np.float64)
+        self._hn = np.empty(n, dtype=np.int32)
 
     def passable(self, cell: tuple[int, int]) -> bool:
         """True when ``cell`` (row, col) is on the grid and its cost is finite."""
@@ -185,9 +192,9 @@ class AStarPlanner:
         w = self._width
         sf = np.int64((s[0] + 1) * w + s[1] + 1)
         tf = np.int64((t[0] + 1) * w + t[1] + 1)
-        cost_m, expanded, flat, self._hk1, self._hk2, self._hn = _astar_kernel(
+        cost_m, expanded, flat = _astar_kernel(
             self._cost, np.int64(w), sf, tf, np.float64(self.mpp),
-            np.float64(self.mpp * self.min_cost), self._g, self._parent, self._closed,
+            np.float64(self.mpp * self.min_cost), self._g, self._parent, self._state,
             self._touched, self._hk1, self._hk2, self._hn)
         if flat.size == 0:
             return AStarResult(path=None, cost_m=float("inf"), expanded=int(expanded))

@@ -10,6 +10,7 @@ adjacent cells passable.
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -49,7 +50,7 @@ def path_cost(costmap: np.ndarray, mpp: float, path: np.ndarray) -> float:
     rows, cols = costmap.shape
     if not (0 <= r0 < rows and 0 <= c0 < cols) or math.isinf(float(costmap[r0, c0])):
         return math.inf
-    return float(sum(move_cost(costmap, mpp, a, b) for a, b in zip(p[:-1], p[1:], strict=True)))
+    return float(sum(move_cost(costmap, mpp, a, b) for a, b in itertools.pairwise(p)))
 
 
 def dijkstra(costmap: np.ndarray, mpp: float, source: tuple[int, int]) -> np.ndarray:

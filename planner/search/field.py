@@ -21,42 +21,35 @@ from planner.search._kernels import (
     DC,
     DR,
     STEP,
-    grow,
     heap1_pop,
     heap1_push,
     pad_costmap,
     trace_parents,
 )
 
+# Initial heap capacity; Dijkstra's frontier on a 2560^2 grid stays well under it.
+_HEAP_SLOTS = 1 << 16
+
 
 @nb.njit(cache=True)
-def _field_kernel(cost, rows, cols, src_flat, mpp, dist, src_index, next_hop, hk, hn):
-    """Dijkstra from every flat (unpadded) cell in ``src_flat`` over the padded flat costmap
-    ``cost``. Fills ``dist`` (metres), ``src_index`` (position in ``src_flat``) and
-    ``next_hop`` (flat index of the next cell toward the source, -1 at sources), all unpadded
-    and pre-set to inf / -1. Returns the heap arrays (they may have grown)."""
+def _field_kernel(cost, rows, cols, mpp, dist, src_index, next_hop, hk, hn, size):
+    """Run Dijkstra over the padded flat costmap ``cost`` from a heap of ``size`` entries
+    (``hk`` keys, ``hn`` unpadded flat cells), filling ``dist`` (metres), ``src_index`` and
+    ``next_hop`` (flat index of the next cell toward the source, -1 at sources); all unpadded.
+    Returns the heap size left: 0 when done, > 0 when the heap is nearly full and the caller
+    must grow it and call again (arrays are never reallocated in here; see ``_kernels``)."""
     width = cols + 2
     poffs = DR * width + DC  # neighbour offsets in the padded costmap
     qoffs = DR * cols + DC  # and in the unpadded outputs
-    size = 0
-    for i in range(src_flat.size):
-        q = src_flat[i]
-        if dist[q] == 0.0:
-            continue  # a duplicate source: the first one keeps the cell
-        dist[q] = 0.0
-        src_index[q] = i
-        if size == hn.size:
-            hk = grow(hk)
-            hn = grow(hn)
-        heap1_push(hk, hn, size, 0.0, q)
-        size += 1
-
+    cap = hn.size
     while size > 0:
+        if size + 8 > cap:
+            return size  # room for one more expansion is not guaranteed: let the caller grow
         d = hk[0]
         q = heap1_pop(hk, hn, size)
         size -= 1
-        # Lazy deletion without a closed array: with positive move costs a cell is final when
-        # first popped, and only its latest (least) key equals dist; older copies are larger.
+        # Lazy deletion: with positive move costs a cell is final when first popped, and only
+        # its latest (least) key equals dist; older copies are larger and skipped.
         if d > dist[q]:
             continue
         ur = q // cols
@@ -76,12 +69,9 @@ def _field_kernel(cost, rows, cols, src_flat, mpp, dist, src_index, next_hop, hk
                 dist[v] = nd
                 src_index[v] = s
                 next_hop[v] = q
-                if size == hn.size:
-                    hk = grow(hk)
-                    hn = grow(hn)
                 heap1_push(hk, hn, size, nd, v)
                 size += 1
-    return hk, hn
+    return size
 
 
 @dataclass(frozen=True)
@@ -121,7 +111,7 @@ def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray) -> F
 
     Sources off the grid or on impassable cells are ignored (nothing can reach them); they
     keep their row in ``sources_rc`` so ``source_index`` still refers to the caller's array.
-    Where two sources are equally near, the one processed first wins (deterministic).
+    Where two sources are equally near, the one expanded first wins (deterministic).
     """
     c = check_costmap(costmap, mpp)
     rows, cols = c.shape
@@ -134,8 +124,6 @@ def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray) -> F
     src = src.astype(np.int64)
     ok = (src[:, 0] >= 0) & (src[:, 0] < rows) & (src[:, 1] >= 0) & (src[:, 1] < cols)
     ok[ok] = np.isfinite(c[src[ok, 0], src[ok, 1]])
-    # Ignored sources become -1 in the flat list; the kernel gets only the valid ones, in
-    # order, and their positions are mapped back to the caller's rows afterwards.
     keep = np.flatnonzero(ok)
     src_flat = src[keep, 0] * cols + src[keep, 1]
 
@@ -143,12 +131,21 @@ def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray) -> F
     dist = np.full(rows * cols, np.inf, dtype=np.float64)
     src_index = np.full(rows * cols, -1, dtype=np.int32)
     next_hop = np.full(rows * cols, -1, dtype=np.int32)
-    cap = max(1024, 4 * (rows + cols) + 2 * keep.size)
-    hk = np.empty(cap, dtype=np.float64)
-    hn = np.empty(cap, dtype=np.int32)
-    _field_kernel(padded, np.int64(rows), np.int64(cols), src_flat.astype(np.int64),
-                  np.float64(mpp), dist, src_index, next_hop, hk, hn)
-    reached = src_index >= 0
-    src_index[reached] = keep[src_index[reached]].astype(np.int32)
+    # Seed the heap with the sources at distance 0 (equal keys: any order is a valid heap).
+    # A duplicate source cell keeps the first row that names it.
+    cells, first = np.unique(src_flat, return_index=True)
+    dist[cells] = 0.0
+    src_index[cells] = keep[first].astype(np.int32)
+    cap = max(_HEAP_SLOTS, 2 * cells.size + 16)
+    hk = np.zeros(cap, dtype=np.float64)
+    hn = np.zeros(cap, dtype=np.int32)
+    hn[: cells.size] = cells
+    size = cells.size
+    while size > 0:
+        size = _field_kernel(padded, np.int64(rows), np.int64(cols), np.float64(mpp), dist,
+                             src_index, next_hop, hk, hn, np.int64(size))
+        if size > 0:  # rare: the heap filled up; double it and resume where it stopped
+            hk = np.concatenate([hk, np.empty_like(hk)])
+            hn = np.concatenate([hn, np.empty_like(hn)])
     return Field(dist_m=dist.reshape(rows, cols), source_index=src_index.reshape(rows, cols),
                  next_hop=next_hop.reshape(rows, cols), sources_rc=src, mpp=float(mpp))
