@@ -1,0 +1,36 @@
+"""``rover-mission run``: plan, then simulate the plan, in one process (the built-in default
+scene when no image is given). Writes plan.json, plan_overlay.png, rover_map.png, report.json
+and track.npz into one run folder; exit 0 only when the simulated traverse passes."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from planner.errors import InputError
+from sim.commands._common import run_dir, say
+from sim.commands.plan import add_plan_arguments, make_plan, write_plan
+from sim.commands.simulate import NO_TERRAIN, add_sim_arguments, simulate
+from sim.task import inputs_from_plan
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("run", help="plan and simulate in one go (default: built-in scene)",
+                       description=__doc__)
+    add_plan_arguments(p)  # includes --seed, used for the plan and the hidden rocks
+    add_sim_arguments(p, with_seed=False)
+    p.add_argument("--out", help="run folder (default logs/run-<time>)")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.image is not None:
+        # A real image has no truth terrain to drive on (yet): fail before planning.
+        raise InputError(NO_TERRAIN)
+    out = run_dir(args.out, "run")
+    plan, image, prov = make_plan(args)
+    say(plan.summary())
+    paths = write_plan(plan, image, prov, out)
+    for name, path in paths.items():
+        say(f"{name:>8}: {path}")
+    return simulate(inputs_from_plan(plan, plan.scene), args.hidden_rocks, args.seed, out)

@@ -1,0 +1,103 @@
+"""``rover-mission simulate``: drive a plan's route with the MuJoCo rover on the truth terrain,
+with hidden rocks, onboard sensing and D* Lite replanning; writes report.json (exit 0 = pass)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import cv2
+
+from planner.errors import InputError
+from sim.commands._common import run_dir, say
+from sim.report import write_track
+from sim.task import Mission, MissionInputs, SimConfig, inputs_from_plan_doc
+
+NO_TERRAIN = "simulate needs --scene DIR or --dem FILE"
+
+
+def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True) -> None:
+    p.add_argument("--hidden-rocks", type=int, default=3, metavar="N",
+                   help="rocks put on the planned route to exercise replanning (default 3)")
+    if with_seed:
+        p.add_argument("--seed", type=int, default=0,
+                       help="seed for the hidden rocks (default 0)")
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("simulate", help="drive a plan in MuJoCo with hidden rocks and replanning",
+                       description=__doc__)
+    p.add_argument("plan", help="plan.json written by 'rover-mission plan' (rover_map.png "
+                   "beside it)")
+    p.add_argument("--scene", metavar="DIR", help="scene folder written by 'rover-mission "
+                   "scene' (default: regenerate the built-in scene the plan names)")
+    add_sim_arguments(p)
+    p.add_argument("--out", help="output folder (default logs/sim-<time>)")
+    p.set_defaults(func=main)
+
+
+def load_plan_inputs(plan_path: str | Path, scene_dir: str | None) -> MissionInputs:
+    """Read plan.json and rover_map.png, and the scene that holds the truth terrain."""
+    path = Path(plan_path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file; expected a plan.json from 'rover-mission plan'")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("schema") != "rover-mission/plan":
+        raise InputError(f"{path}: expected a plan.json (schema rover-mission/plan)")
+    map_name = (doc.get("rover_map") or {}).get("file", "rover_map.png")
+    map_path = path.parent / map_name
+    rover_map = cv2.imread(str(map_path), cv2.IMREAD_GRAYSCALE)
+    if rover_map is None:
+        raise InputError(f"{map_path}: missing or unreadable; expected the rover map PNG "
+                         f"written beside plan.json")
+    prov = doc.get("provenance") or {}
+    if scene_dir is not None:
+        from sim.scene import load_scene
+
+        scene, _, _ = load_scene(scene_dir)
+        say(f"scene: {scene_dir}")
+    elif "builtin_scene" in prov:
+        from sim.scene import SceneParams, generate_scene
+
+        seed = int(prov["builtin_scene"]["seed"])
+        say(f"scene: built-in, seed {seed} (regenerated)")
+        scene = generate_scene(SceneParams(seed=seed))
+    else:
+        raise InputError(NO_TERRAIN)
+    return inputs_from_plan_doc(doc, rover_map, scene)
+
+
+def simulate(inputs: MissionInputs, hidden_rocks: int, seed: int, out: Path,
+             config: SimConfig | None = None) -> int:
+    """Set up, drive, write report.json and track.npz into ``out``; 0 if the run passes."""
+    say(f"simulation: {len(inputs.waypoints_m)} waypoints, {inputs.planned_length_m:.1f} m "
+        f"planned, {hidden_rocks} hidden rocks on the route (seed {seed})")
+    mission = Mission(inputs, hidden_rocks=hidden_rocks, seed=seed, config=config)
+    a = mission.terrain
+    say(f"arena: {a.elevation_m.shape[1]} x {a.elevation_m.shape[0]} cells at {a.mpp:g} m, "
+        f"{len(mission.rocks)} rock geoms (truth rocks above clearance within "
+        f"{mission.cfg.corridor_m / 2:g} m of the route, plus the hidden ones); setup "
+        f"{mission.setup_wall_s:.2f} s")
+    result = mission.run(progress=say)
+    rep = result.report
+    paths = {"report": rep.write(out / "report.json"),
+             "track": write_track(out / "track.npz", result.steps, result.rays, result.routes)}
+    say(rep.summary())
+    for r in rep.replans:
+        say(f"  replan t {r.t_s:7.1f} s at ({r.x_m:.1f}, {r.y_m:.1f}) m: {r.reason}, "
+            f"remaining {r.old_remaining_m:.1f} -> {r.new_remaining_m:.1f} m, "
+            f"{r.expanded} expanded")
+    for name, p in paths.items():
+        say(f"{name:>8}: {p}")
+    return 0 if rep.passed else 1
+
+
+def main(args: argparse.Namespace) -> int:
+    inputs = load_plan_inputs(args.plan, args.scene)
+    out = run_dir(args.out, "sim")
+    return simulate(inputs, args.hidden_rocks, args.seed, out)

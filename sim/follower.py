@@ -1,0 +1,191 @@
+"""Waypoint follower: pure pursuit on a polyline, for a skid-steer rover that can turn in place.
+
+Each control step the follower projects the rover onto the polyline (searching forward from the
+last projection, so a route that doubles back is not short-cut), takes the target point one
+lookahead distance further along it, and steers on the pure-pursuit arc to that point
+(curvature ``2 sin(alpha) / L``; Coulter 1992). Three refinements for a rover among rocks:
+
+- Sharp corners are captured: the target never runs past a vertex that turns by more than
+  ``corner_deg`` until the rover is within ``corner_capture_m`` of it. Pure pursuit otherwise cuts
+  each corner by up to the lookahead, which is where the obstacles the route bends around are.
+- Turn in place when the heading error exceeds ``turn_in_place_deg`` (skid steer can), and keep
+  turning until it is below ``resume_deg`` (hysteresis, so it does not chatter at the threshold).
+- Speed: ``v_max`` scaled down on tight arcs, near the goal (a linear ramp over
+  ``goal_slow_m``), and by the caller's ``speed_scale`` (e.g. near detected obstacles).
+
+Units: m, s, rad. Poses in the site frame (x east, y north, yaw CCW from east).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.errors import InputError
+
+
+@dataclass(frozen=True)
+class FollowerConfig:
+    """Tuning of the follower. Speeds m/s, rates rad/s, distances m, angles deg."""
+
+    lookahead_m: float = 2.0
+    v_max_m_s: float = 0.5
+    v_min_m_s: float = 0.08  # creep speed at the goal and on the tightest arcs
+    omega_max_rad_s: float = 0.6
+    turn_in_place_deg: float = 40.0
+    resume_deg: float = 12.0
+    turn_gain: float = 1.5  # in-place yaw rate per rad of heading error
+    curvature_slow: float = 1.5  # v = v_max / (1 + curvature_slow * |kappa| [1/m])
+    goal_slow_m: float = 3.0
+    corner_deg: float = 35.0
+    corner_capture_m: float = 0.4
+    search_window_m: float = 6.0  # how far ahead of the last projection to look for the rover
+
+    def __post_init__(self) -> None:
+        if not (self.lookahead_m > 0 and self.v_max_m_s > 0 and 0 <= self.v_min_m_s
+                <= self.v_max_m_s and self.omega_max_rad_s > 0
+                and 0 < self.resume_deg <= self.turn_in_place_deg <= 180):
+            raise InputError(f"follower: expected positive lookahead/speeds and "
+                             f"0 < resume_deg <= turn_in_place_deg <= 180, got {self}")
+
+
+@dataclass(frozen=True)
+class Command:
+    """One control output: forward speed (m/s), yaw rate (rad/s, CCW), the pursued target
+    (site m), cross-track error (m), arc length left along the polyline (m), and whether the
+    rover is turning in place."""
+
+    v_m_s: float
+    omega_rad_s: float
+    target_xy: tuple[float, float]
+    cross_track_m: float
+    remaining_m: float
+    turning_in_place: bool
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class PurePursuit:
+    """Pure pursuit on a site-frame polyline ``(K, 2)`` (m). ``set_path`` replaces the route
+    (after a replan); ``command(x, y, yaw)`` gives the next ``Command``."""
+
+    def __init__(self, polyline_xy_m: np.ndarray, config: FollowerConfig | None = None) -> None:
+        self.config = config or FollowerConfig()
+        self._turning = False
+        self.set_path(polyline_xy_m)
+
+    def set_path(self, polyline_xy_m: np.ndarray, x_m: float | None = None,
+                 y_m: float | None = None) -> None:
+        """Follow a new polyline. The first projection searches the whole route (or from the
+        start when no position is given)."""
+        p = np.asarray(polyline_xy_m, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
+            raise InputError(f"polyline: expected a finite (K, 2) array of site metres, got "
+                             f"shape {p.shape}")
+        if len(p) == 1:
+            p = np.vstack([p, p])
+        # Drop zero-length segments: they have no direction.
+        keep = np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-9]
+        p = p[keep] if keep.sum() >= 2 else p[[0, -1]]
+        self.path = p
+        seg = np.diff(p, axis=0)
+        self._seg = seg
+        self._seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        self._s = np.r_[0.0, np.cumsum(self._seg_len)]
+        self._s_list = self._s.tolist()
+        self._seg_list = seg.tolist()
+        self._len_list = self._seg_len.tolist()
+        self._path_list = p.tolist()
+        heading = np.arctan2(seg[:, 1], seg[:, 0])
+        turn = np.abs((np.diff(heading) + np.pi) % (2 * np.pi) - np.pi)
+        # Arc positions of the sharp interior vertices (corners to capture).
+        self._corners = self._s[1:-1][turn > math.radians(self.config.corner_deg)]
+        self._s_proj = 0.0
+        self._corner_done = -1.0
+        if x_m is not None and y_m is not None:
+            self._s_proj = self._project(x_m, y_m, 0.0, self.length_m)[0]
+
+    @property
+    def length_m(self) -> float:
+        return float(self._s[-1])
+
+    @property
+    def progress_m(self) -> float:
+        """Arc length of the rover's last projection onto the polyline (m)."""
+        return self._s_proj
+
+    def point_at(self, s_m: float) -> np.ndarray:
+        """Site point at arc length ``s_m`` along the polyline (clamped to its ends)."""
+        # Plain Python on lists: called every control step, and numpy's per-call overhead on
+        # a handful of numbers costs more than the arithmetic.
+        s = min(max(s_m, 0.0), self.length_m)
+        i = min(max(bisect.bisect_right(self._s_list, s) - 1, 0), len(self._seg_list) - 1)
+        (ax, ay), (dx, dy), ln = self._path_list[i], self._seg_list[i], self._len_list[i]
+        f = (s - self._s_list[i]) / ln if ln > 0 else 0.0
+        return np.array([ax + f * dx, ay + f * dy])
+
+    def _project(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
+        """(arc length, distance) of the nearest polyline point to (x, y) among segments that
+        overlap arc range [s_lo, s_hi]."""
+        i0 = max(int(np.searchsorted(self._s, s_lo, side="right")) - 1, 0)
+        i1 = min(int(np.searchsorted(self._s, s_hi, side="right")), len(self._seg))
+        a = self.path[i0:i1]
+        d = self._seg[i0:i1]
+        ll = np.maximum(self._seg_len[i0:i1] ** 2, 1e-18)
+        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / ll, 0.0, 1.0)
+        # Segments wholly behind s_lo are clamped so progress never runs backwards.
+        s = np.maximum(self._s[i0:i1] + t * self._seg_len[i0:i1], s_lo)
+        px = a[:, 0] + t * d[:, 0]
+        py = a[:, 1] + t * d[:, 1]
+        dist = np.hypot(px - x, py - y)
+        k = int(np.argmin(dist))
+        return float(s[k]), float(dist[k])
+
+    def command(self, x_m: float, y_m: float, yaw_rad: float,
+                speed_scale: float = 1.0) -> Command:
+        """Steer from pose (x, y, yaw); ``speed_scale`` in (0, 1] caps the speed further."""
+        cfg = self.config
+        s, cross = self._project(x_m, y_m, self._s_proj, self._s_proj + cfg.search_window_m)
+        self._s_proj = s
+        remaining = self.length_m - s
+        s_target = s + cfg.lookahead_m
+        # Corner capture: aim at the first sharp vertex ahead until close to it. A vertex once
+        # reached stays done: otherwise a rover turning in place at the capture radius (skid
+        # steer shifts it a few cm) would flip between the vertex and the next leg.
+        ahead = self._corners[(self._corners > s - 1e-9) & (self._corners > self._corner_done)]
+        for c in ahead[:2]:
+            vx, vy = self.point_at(c)
+            if math.hypot(vx - x_m, vy - y_m) <= cfg.corner_capture_m:
+                self._corner_done = c  # reached it: pursue past it
+                continue
+            s_target = min(s_target, c)
+            break
+        tx, ty = self.point_at(s_target)
+        dist_t = math.hypot(tx - x_m, ty - y_m)
+        end_x, end_y = self.path[-1]
+        to_end = math.hypot(end_x - x_m, end_y - y_m)
+        if dist_t < 1e-6:
+            return Command(0.0, 0.0, (tx, ty), cross, remaining, False)
+        alpha = _wrap(math.atan2(ty - y_m, tx - x_m) - yaw_rad)
+        limit = math.radians(cfg.resume_deg if self._turning else cfg.turn_in_place_deg)
+        self._turning = abs(alpha) > limit
+        if self._turning:
+            omega = max(-cfg.omega_max_rad_s, min(cfg.omega_max_rad_s, cfg.turn_gain * alpha))
+            return Command(0.0, omega, (tx, ty), cross, remaining, True)
+        # Pure pursuit arc through the target; the chord is the distance to the target.
+        kappa = 2.0 * math.sin(alpha) / max(dist_t, 1e-6)
+        v = cfg.v_max_m_s / (1.0 + cfg.curvature_slow * abs(kappa))
+        v *= min(1.0, max(speed_scale, 0.0))
+        v = min(v, cfg.v_max_m_s * max(to_end, 0.0) / cfg.goal_slow_m)
+        v = max(v, cfg.v_min_m_s)
+        omega = v * kappa
+        if abs(omega) > cfg.omega_max_rad_s:
+            # Keep the arc, slow down to honour the yaw-rate limit.
+            v *= cfg.omega_max_rad_s / abs(omega)
+            omega = math.copysign(cfg.omega_max_rad_s, omega)
+        return Command(v, omega, (tx, ty), cross, remaining, False)

@@ -1,0 +1,183 @@
+"""The rover's map and replanner: inflation of detections, route conflicts, escape from a
+blocked cell, and D* Lite after each replan agreeing with a fresh A* on the same map."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from planner.errors import InputError
+from planner.search.astar import astar
+from sim.follower import PurePursuit
+from sim.perception import CropGrid, Perception, disc_stencil, line_of_sight
+
+MPP = 1.0
+
+
+def grid(rows: int = 61, cols: int = 81) -> CropGrid:
+    return CropGrid((rows, cols), MPP, (10.0, -5.0))
+
+
+def test_grid_round_trip_and_orientation():
+    g = grid()
+    rc = np.array([[0, 0], [59, 79], [30, 40]])
+    assert np.array_equal(g.xy_to_rc(g.rc_to_xy(rc)), rc)
+    # Row 0 is north: moving north (y up) decreases the row; east increases the column.
+    a = g.xy_to_rc(np.array([10.0, -5.0]))
+    assert tuple(g.xy_to_rc(np.array([10.0, -2.0]))) == (a[0] - 3, a[1])
+    assert tuple(g.xy_to_rc(np.array([12.0, -5.0]))) == (a[0], a[1] + 2)
+
+
+def test_detection_blocks_exactly_the_inflation_disc():
+    g = grid()
+    per = Perception(np.zeros(g.shape, bool), g, g.rc_to_xy(np.array([5, 70])), inflate_m=2.2)
+    p = g.rc_to_xy(np.array([30, 20]))
+    new = per.ingest(np.array([[p[0] + 0.2, p[1] - 0.1, 0.3]]))
+    rr, cc = np.nonzero(per.blocked)
+    d = np.hypot(rr - 30, cc - 20) * MPP
+    assert d.max() <= 2.2 + 1e-9
+    assert per.blocked.sum() == len(disc_stencil(2.2, MPP)) == len(new)
+    # Every cell within the radius is blocked, and nothing else changed.
+    r, c = np.mgrid[:g.shape[0], :g.shape[1]]
+    assert np.array_equal(per.blocked, np.hypot(r - 30, c - 20) * MPP <= 2.2 + 1e-9)
+    # A second point in the same cell adds nothing (only new detections touch the map).
+    assert len(per.ingest(np.array([[p[0], p[1], 0.5]]))) == 0
+    # Points off the grid are ignored.
+    assert len(per.ingest(np.array([[1e4, 1e4, 1.0]]))) == 0
+
+
+def test_route_conflict_only_ahead_and_only_new_cells():
+    g = grid()
+    prior = np.zeros(g.shape, bool)
+    prior[10, 10] = True  # a prior obstacle on the route is not a conflict (already known)
+    a, b = g.rc_to_xy(np.array([30, 5])), g.rc_to_xy(np.array([30, 75]))
+    per = Perception(prior, g, b, inflate_m=1.0)
+    per.set_route(np.stack([a, b]))
+    assert len(per.route_conflict(0.0)) == 0
+    # An obstacle 1.5 m beside the route, radius 1.0 m: no conflict.
+    side = g.rc_to_xy(np.array([28, 40]))
+    per.ingest(side[None])
+    assert len(per.ingest(side[None])) == 0
+    assert len(per.route_conflict(0.0)) == 0
+    # On the route at 40 m along it: a conflict while behind it, none once past.
+    on = g.rc_to_xy(np.array([30, 45]))
+    per.ingest(on[None])
+    hit = per.route_conflict(0.0)
+    assert len(hit) > 0 and np.all(hit[:, 0] == 30)
+    assert len(per.route_conflict(45.0)) == 0
+    # After a new route is set, old blocks are no longer conflicts.
+    per.set_route(np.stack([a, b]))
+    assert len(per.route_conflict(0.0)) == 0
+
+
+def test_line_of_sight():
+    obs = np.zeros((10, 10), bool)
+    obs[5, 5] = True
+    assert not line_of_sight(obs, np.array([5, 0]), np.array([5, 9]))
+    assert line_of_sight(obs, np.array([0, 0]), np.array([0, 9]))
+
+
+def test_dstar_replans_match_fresh_astar():
+    """A rover walks the current route; rocks appear on it; after every replan the D* Lite
+    cost from the rover's cell equals a fresh A* on the same map (1e-6 relative)."""
+    rng = np.random.default_rng(3)
+    g = CropGrid((70, 90), MPP, (0.0, 0.0))
+    prior = rng.random(g.shape) < 0.04
+    start_rc, goal_rc = np.array([35, 3]), np.array([35, 86])
+    prior[33:38, 0:7] = False
+    prior[33:38, 83:90] = False
+    per = Perception(prior, g, g.rc_to_xy(goal_rc), inflate_m=1.5)
+    pos = g.rc_to_xy(start_rc)
+    res = per.replan(tuple(pos))
+    assert res.ok
+    checked = 0
+    for _ in range(6):
+        per.set_route(res.polyline_xy_m)
+        # Walk 8 cells along the D* path, then drop a rock on the path 6 cells further on.
+        path = res.path_rc
+        k = min(8, len(path) - 1)
+        pos = g.rc_to_xy(path[k])
+        rock = path[min(k + 6, len(path) - 1)]
+        jitter = rng.uniform(-0.3, 0.3, 2)
+        per.ingest((g.rc_to_xy(rock) + jitter)[None])
+        pp = PurePursuit(res.polyline_xy_m)
+        pp.set_path(res.polyline_xy_m, *pos)
+        if len(per.route_conflict(pp.progress_m)) == 0:
+            continue
+        res = per.replan(tuple(pos))
+        assert res.ok
+        ref = astar(per.costmap(), MPP, res.start_rc, tuple(int(v) for v in per.goal_rc))
+        assert ref.found
+        assert res.cost_m == pytest.approx(ref.cost_m, rel=1e-6)
+        # The new cell path and polyline avoid every blocked cell.
+        assert not per.blocked[res.path_rc[:, 0], res.path_rc[:, 1]].any()
+        poly_rc = g.xy_to_colrow(res.polyline_xy_m)[:, ::-1]
+        for a, b in itertools.pairwise(poly_rc):
+            assert line_of_sight(per.blocked, a, b)
+        assert np.allclose(res.polyline_xy_m[-1], g.rc_to_xy(goal_rc))
+        checked += 1
+    assert checked >= 4
+
+
+def test_escape_when_the_rover_cell_is_blocked():
+    g = grid()
+    goal = g.rc_to_xy(np.array([30, 70]))
+    per = Perception(np.zeros(g.shape, bool), g, goal, inflate_m=1.2)
+    here = g.rc_to_xy(np.array([30, 20]))
+    per.replan(tuple(here))
+    per.ingest((here + np.array([0.6, 0.0]))[None])  # a rock right in front of the rover
+    assert per.blocked[30, 20]
+    res = per.replan(tuple(here))
+    assert res.ok and res.escaped
+    assert not per.blocked[res.start_rc]
+    assert math.dist(res.start_rc, (30, 20)) * MPP <= per.escape_m
+
+
+def test_no_route_when_walled_in():
+    g = grid()
+    prior = np.zeros(g.shape, bool)
+    prior[:, 50] = True
+    per = Perception(prior, g, g.rc_to_xy(np.array([30, 70])), inflate_m=1.0)
+    res = per.replan(tuple(g.rc_to_xy(np.array([30, 10]))))
+    assert not res.ok and res.polyline_xy_m is None and math.isinf(res.cost_m)
+
+
+def test_near_detection():
+    g = grid()
+    per = Perception(np.zeros(g.shape, bool), g, g.rc_to_xy(np.array([30, 70])), inflate_m=1.0)
+    p = g.rc_to_xy(np.array([30, 30]))
+    assert not per.near_detection(tuple(p), 2.5)
+    per.ingest((p + np.array([2.0, 0.0]))[None])
+    assert per.near_detection(tuple(p), 2.5)
+    assert not per.near_detection(tuple(p), 1.5)
+
+
+def test_bad_inputs():
+    g = grid()
+    with pytest.raises(InputError):
+        Perception(np.zeros((3, 3), bool), g, np.zeros(2), 1.0)
+    with pytest.raises(InputError):
+        Perception(np.zeros(g.shape, bool), g, np.array([1e5, 0.0]), 1.0)
+
+
+def test_rock_on_the_goal_moves_the_goal_within_the_slack():
+    g = grid()
+    goal = g.rc_to_xy(np.array([30, 70]))
+    per = Perception(np.zeros(g.shape, bool), g, goal, inflate_m=1.0, goal_slack_m=1.5)
+    start = tuple(g.rc_to_xy(np.array([30, 10])))
+    assert per.replan(start).ok
+    per.ingest((goal + np.array([0.4, 0.0]))[None])  # a rock just east of the goal point
+    assert per.blocked[30, 70]
+    res = per.replan(start)
+    assert res.ok and per.goal_moves == 1
+    assert not per.blocked[per.goal_rc]
+    assert math.dist(per.goal_rc, (30, 70)) * MPP <= 1.5
+    assert np.allclose(per.goal_point_m, g.rc_to_xy(np.array(per.goal_rc)))
+    assert tuple(g.xy_to_rc(res.polyline_xy_m[-1])) == per.goal_rc
+    # A rock the slack cannot clear leaves no route.
+    per.ingest(goal[None] + np.array([[-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [1.0, 1.0],
+                                      [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0], [2.0, 0.0]]))
+    assert not per.replan(start).ok
