@@ -111,25 +111,27 @@ class Plan:
             "image": {"source": self.source},
             "seed": self.seed,
             "config": self.config.to_dict(),
-            "objective": {"name": self.objective.name, "requirement_m": self.objective.requirement_m,
+            "objective": {"name": self.objective.name,
+                          "requirement_m": self.objective.requirement_m,
                           "target_m": self.objective.target_m, "energy_m": b.energy,
                           "meets_requirement": self.objective.meets_requirement(
                               b.polyline_length_m)},
-            "optimizer": {"name": self.optimizer.name, "paths_evaluated": self.optimizer.evaluations,
+            "optimizer": {"name": self.optimizer.name,
+                          "paths_evaluated": self.optimizer.evaluations,
                           "trace": self.optimizer.trace if with_trace else []},
             "lz": {**pt(b.start_rc), "diameter_m": self.config.lander.diameter_m},
             "goal": pt(b.goal_rc),
             "pit": {"center_px": [float(v) for v in self.pit.center_px],
                     "center_m": [round(float(v), 3) for v in pit_m],
                     "equivalent_diameter_m": float(self.pit.equivalent_diameter_m),
-                    "rim_goals": int(len(self.rim_goals_rc))},
+                    "rim_goals": len(self.rim_goals_rc)},
             "lengths_m": {"polyline": b.polyline_length_m, "grid": b.grid_length_m,
                           "cost": b.cost_m,
                           "straight": float(np.hypot(*np.subtract(b.start_rc, b.goal_rc))
                                             * f.mpp)},
             "waypoints": line(b.polyline_rc),
             "grid_path": line(b.path_rc),
-            "candidates": {"total": int(len(self.candidates.viable)),
+            "candidates": {"total": len(self.candidates.viable),
                            "inside_image": int(self.candidates.inside.sum()),
                            "viable": int(self.candidates.viable.sum())},
             "hazards": {"regions": len(self.hazards.regions),
@@ -199,12 +201,13 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
                          cfg.band.candidates, seed)
         cands = classify(px, lander_obs, mpp, cfg.lander.diameter_m)
         if not cands.inside.any():
-            raise InputError(f"the LZ band {cfg.band.inner_m:g}-{cfg.band.outer_m:g} m around the "
-                             f"pit lies outside the image; use a larger image or a smaller band")
+            raise InputError(f"the LZ band {cfg.band.inner_m:g}-{cfg.band.outer_m:g} m around "
+                             f"the pit lies outside the image; use a larger image or a smaller "
+                             f"band")
         if not cands.viable.any():
-            raise InputError(f"no viable landing zone: all {len(px)} candidates in the band are "
-                             f"within {cfg.lander.diameter_m / 2:g} m of a hazard or off the image; "
-                             f"widen the band or reduce lander.diameter_m")
+            raise InputError(f"no viable landing zone: all {len(px)} candidates in the band "
+                             f"are within {cfg.lander.diameter_m / 2:g} m of a hazard or off the "
+                             f"image; widen the band or reduce lander.diameter_m")
     with _stage(t, "goals", log):
         rim = rim_goal_cells(pit.mask, rover_obs, mpp, cfg.rover.goal_standoff_m)
         if len(rim) == 0:

@@ -3,13 +3,17 @@
 A deep pit with near-vertical walls is a large dark, compact, shadow-filled region. Under a low
 sun the shadow fills the floor; under a high sun it is a lune on the sun-side wall, the lit
 floor looking like the plain around. In both cases the sun-side edge of the shadow is the rim
-itself and the lune's two horns lie on the rim too: every vertex of the convex hull of the
-shadow is a rim point. So the pit is taken as the circle fitted to those hull vertices, united
-with the dark region and any sunlit wall touching it (bright), holes filled. When the shadow
-is not arc-like (the circle fits badly) the convex hull of the region is used instead.
+itself: the contour cells that lie on the short edges of the shadow's convex hull (long hull
+edges are chords across the lune) are rim points. So the pit is the circle fitted to them,
+united with the dark region and any sunlit wall touching it, holes filled; when the shadow is
+not arc-like (the circle fits badly, or the shadow already fills it) the convex hull of the
+region is used instead.
 
-Candidates are dark MSER regions 30-300 m across (``PitParams``); the one chosen is the one
-containing ``center_px`` when given, else the compact one nearest the image centre.
+Candidates: dark MSER regions 30-300 m across (``PitParams``), their union split into
+components, each cut back to its shadow by Otsu's threshold within its crop and opened to cut
+bridges to nearby shadows. The one chosen contains ``center_px`` when given, else is the
+compact one nearest the image centre. A lune split in two by a ramp (a high sun on the ramp
+side) is joined with its other half when together they fit one circle.
 """
 
 from __future__ import annotations
@@ -33,6 +37,9 @@ class PitParams:
     min_compactness: float = 0.25  # 4 pi A / P^2 of the filled dark region (disc = 1)
     blur_sigma_m: float = 1.5  # smooth away small-scale texture before the search
     mser_delta: int = 6
+    open_frac: float = 0.1  # opening radius / region radius: cuts bridges to nearby shadows
+    wall_band_frac: float = 0.15  # a lit wall lies within this x size of the shadow
+    max_rim_edge_frac: float = 0.25  # hull edges longer than this x size are chords
     max_circle_rms: float = 0.12  # circle-fit residual / radius above which the hull is used
     max_center_offset_frac: float = 0.75  # a given centre may lie this far (x radius) outside
 
@@ -58,6 +65,18 @@ def _fill_holes(mask: np.ndarray) -> np.ndarray:
     return ndimage.binary_fill_holes(mask)
 
 
+def _largest(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of ``mask``."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 2:
+        return mask.astype(bool)
+    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+
+
+def _ellipse(radius_px: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+
+
 def _fit_circle(pts: np.ndarray) -> tuple[float, float, float, float]:
     """Algebraic (Kasa) least-squares circle through ``pts`` (n, 2): cx, cy, r, rms/r."""
     x, y = pts[:, 0].astype(np.float64), pts[:, 1].astype(np.float64)
@@ -70,30 +89,51 @@ def _fit_circle(pts: np.ndarray) -> tuple[float, float, float, float]:
     return float(cx), float(cy), r, rms
 
 
-def _candidates(img8: np.ndarray, mpp: float, p: PitParams) -> list[np.ndarray]:
-    """Filled masks (cropped coordinates are not worth it: candidates are few) of large dark
-    MSER regions within the size bounds."""
-    min_area = int(np.pi * (p.min_diameter_m / 2 / mpp) ** 2 * 0.5)  # lune: half a disc
-    max_area = int(np.pi * (p.max_diameter_m / 2 / mpp) ** 2)
-    mser = cv2.MSER_create(delta=p.mser_delta, min_area=max(min_area, 5),
-                           max_area=max(max_area, min_area + 10), max_variation=0.5)
+def _candidates(img8: np.ndarray, mpp: float, p: PitParams) -> list[tuple[np.ndarray, int, int]]:
+    """Large dark regions: connected components of the union of the dark MSER regions within
+    the size bounds (MSER nests regions; the union keeps the outermost extent of each).
+    Returns (filled crop mask, col0, row0) per component."""
+    min_area = max(5, int(np.pi * (p.min_diameter_m / 2 / mpp) ** 2 * 0.5))  # a lune: half
+    max_area = max(min_area + 10, int(np.pi * (p.max_diameter_m / 2 / mpp) ** 2))
+    mser = cv2.MSER_create(delta=p.mser_delta, min_area=min_area, max_area=max_area,
+                           max_variation=0.5)
     mser.setPass2Only(True)  # bright pass only; on the inverse image = dark regions
-    regions, boxes = mser.detectRegions(255 - img8)
-    return list(zip(regions, boxes, strict=True))
+    regions, _ = mser.detectRegions(255 - img8)
+    union = np.zeros(img8.shape, np.uint8)
+    if len(regions):
+        pts = np.concatenate(regions, axis=0)
+        union[pts[:, 1], pts[:, 0]] = 1
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(union, connectivity=8)
+    pad = max(3, int(0.15 * p.max_diameter_m / mpp))
+    out = []
+    for i in np.flatnonzero(stats[:, cv2.CC_STAT_AREA] >= min_area):
+        if i == 0:
+            continue
+        x, y, w, h = stats[i, :4]
+        x0, y0 = max(int(x) - pad, 0), max(int(y) - pad, 0)
+        x1, y1 = min(int(x + w) + pad, img8.shape[1]), min(int(y + h) + pad, img8.shape[0])
+        # MSER's outermost region of a nest can creep into the plain's noise; the shadow's
+        # edge is where Otsu's threshold splits the crop into shadow and plain.
+        crop = img8[y0:y1, x0:x1]
+        core = lab[y0:y1, x0:x1] == i
+        t, _ = cv2.threshold(crop, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        dark = (crop <= t) & core
+        if dark.any():
+            dl, _ = ndimage.label(dark)
+            biggest = np.bincount(dl[dl > 0]).argmax()
+            out.append((_fill_holes(dl == biggest), x0, y0))
+    return out
 
 
-def _region_mask(pts: np.ndarray, box: np.ndarray, shape: tuple[int, int],
-                 pad: int) -> tuple[np.ndarray, int, int]:
-    """Mask of an MSER point set in a padded crop; returns (mask, col0, row0)."""
-    x0, y0 = max(int(box[0]) - pad, 0), max(int(box[1]) - pad, 0)
-    x1 = min(int(box[0] + box[2]) + pad, shape[1])
-    y1 = min(int(box[1] + box[3]) + pad, shape[0])
-    m = np.zeros((y1 - y0, x1 - x0), bool)
-    m[pts[:, 1] - y0, pts[:, 0] - x0] = True
-    return m, x0, y0
+def _solidity(mask: np.ndarray) -> float:
+    """Area / convex-hull area of a mask (1 for a convex region, ~0.3-0.6 for a lune)."""
+    rr, cc = np.nonzero(mask)
+    hull = cv2.convexHull(np.stack([cc, rr], axis=1).astype(np.int32))
+    return float(len(rr) / max(cv2.contourArea(hull), 1.0))
 
 
 def _compactness(mask: np.ndarray) -> float:
+    """4 pi area / perimeter^2 of the largest outer contour (1 for a disc)."""
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_NONE)
     if not contours:
@@ -103,31 +143,50 @@ def _compactness(mask: np.ndarray) -> float:
     return float(4 * np.pi * mask.sum() / perim**2) if perim > 0 else 0.0
 
 
-def _complete(dark: np.ndarray, img8: np.ndarray, p: PitParams) -> tuple[np.ndarray, str]:
-    """Whole-pit mask (same crop as ``dark``) from its dark region: see the module docstring."""
-    region = _fill_holes(dark)
-    # A sunlit wall touching the shadow is part of the pit: bright pixels (above the crop's
-    # 90th percentile) connected to the region within a thin band around it.
-    band = cv2.dilate(region.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    bright = img8 >= np.percentile(img8, 90)
-    lab, _ = ndimage.label(bright)
-    touch = np.unique(lab[band & bright])
-    touch = touch[touch > 0]
-    if len(touch):
-        wall = np.isin(lab, touch)
-        # Only walls no larger than the shadow: a bright plain is not a wall.
-        if wall.sum() <= region.sum():
-            region = _fill_holes(region | wall)
+def _complete(dark: np.ndarray, img8: np.ndarray, p: PitParams,
+              keep_pieces: bool = False) -> tuple[np.ndarray, str]:
+    """Whole-pit mask (same crop as ``dark``) from its dark region: see the module docstring.
+    ``keep_pieces`` keeps every piece of ``dark`` (a shadow split by a ramp), not the
+    largest."""
+    region = _fill_holes(dark) if keep_pieces else _largest(_fill_holes(dark))
+    size_px = 2.0 * np.sqrt(region.sum() / np.pi)
+    # Cut thin bridges to shadows of the plain next to the pit (a low sun): an opening at a
+    # tenth of the region's size, keeping the largest piece.
+    r_open = max(1, int(np.rint(p.open_frac * size_px / 2)))
+    opened = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_OPEN, _ellipse(r_open)) > 0
+    if opened.any():
+        region = opened if keep_pieces else _largest(opened)
+    # A sunlit wall touching the shadow is part of the pit: bright cells (above the crop's
+    # 90th percentile) within a band of wall_band_frac x size around the shadow and
+    # connected to it. The band keeps lit slopes of the plain beyond the rim out.
+    band_px = max(2, int(np.rint(p.wall_band_frac * size_px)))
+    band = cv2.dilate(region.astype(np.uint8), _ellipse(band_px)) > 0
+    bright = (img8 >= np.percentile(img8, 90)) & band
+    lab, _ = ndimage.label(bright | region)
+    keep = np.unique(lab[region])
+    wall = np.isin(lab, keep[keep > 0]) & bright
+    if 0 < wall.sum() <= region.sum():  # a wall, not a bright plain
+        region = _fill_holes(region | wall)
     contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_NONE)
-    c = max(contours, key=cv2.contourArea).reshape(-1, 2)
+    c = (np.concatenate([k.reshape(-1, 2) for k in contours]) if keep_pieces
+         else max(contours, key=cv2.contourArea).reshape(-1, 2))
     hull = cv2.convexHull(c.astype(np.int32)).reshape(-1, 2)
     out = np.zeros(region.shape, np.uint8)
     method = "hull"
-    if len(hull) >= 5:
-        # Hull vertices are sparse along straight runs: fit on the hull outline sampled
-        # evenly would weight the chord; the vertices alone lie on the rim.
-        cx, cy, r, rms = _fit_circle(hull)
+    # Rim points: contour cells on the convex hull's boundary (within 1.5 px of it). The
+    # concave side of a shadow lune is spanned by a hull chord and so left out.
+    # Long hull edges are chords (across a lune's concave side, or along a straight shadow
+    # edge on the floor), not rim: only the short ones, which follow the arc, are kept.
+    edge = np.full(region.shape, 255, np.uint8)
+    ends = np.roll(hull, -1, axis=0)
+    short = np.hypot(*(ends - hull).T) <= p.max_rim_edge_frac * 2.0 * np.sqrt(region.sum() / np.pi)
+    for a, b in zip(hull[short], ends[short], strict=True):
+        cv2.line(edge, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 0, 1)
+    d_hull = cv2.distanceTransform(edge, cv2.DIST_L2, 3)
+    on_rim = c[d_hull[c[:, 1], c[:, 0]] <= 1.5]
+    if len(on_rim) >= 8:
+        cx, cy, r, rms = _fit_circle(on_rim)
         fill_ratio = region.sum() / (np.pi * r * r) if r > 0 else 1.0
         if rms <= p.max_circle_rms and fill_ratio < 0.9:
             cv2.circle(out, (round(cx), round(cy)), round(r), 1, -1)
@@ -162,35 +221,39 @@ def find_pit(image: np.ndarray, mpp: float, center_px: tuple[float, float] | Non
 
     target = np.array([(cols - 1) / 2.0, (rows - 1) / 2.0] if center_px is None
                       else [cx, cy])
-    best = None  # (score, region data)
-    pad = max(3, int(0.1 * p.max_diameter_m / mpp))
-    for pts, box in _candidates(img8, mpp, p):
-        centroid = pts.mean(axis=0)
-        dist = float(np.hypot(*(centroid - target)))
-        radius_px = np.sqrt(len(pts) / np.pi)
-        # MSER returns nested regions; a quick distance cut avoids completing far ones.
-        if center_px is not None and dist > 3 * radius_px + 2:
-            continue
-        m, x0, y0 = _region_mask(pts, box, img8.shape, pad)
-        if _compactness(_fill_holes(m)) < p.min_compactness:
-            continue
+    best = None  # (score, crop mask, col0, row0, method)
+    cands = _candidates(img8, mpp, p)
+    # Nearest first by crop centre, so that completion (the costly step) stops as soon as no
+    # remaining candidate can come closer than the best so far.
+    def _reach(c: tuple[np.ndarray, int, int]) -> tuple[float, float]:
+        m, x0, y0 = c
+        mid = np.array([x0 + m.shape[1] / 2.0, y0 + m.shape[0] / 2.0])
+        return float(np.hypot(*(mid - target))), 0.6 * float(np.hypot(*m.shape))
+
+    cands.sort(key=lambda c: _reach(c)[0])
+    for m, x0, y0 in cands:
+        d_mid, half_diag = _reach((m, x0, y0))
+        if best is not None and d_mid - half_diag > best[0][0] + best[0][1]:
+            break
         full, method = _complete(m, img8[y0:y0 + m.shape[0], x0:x0 + m.shape[1]], p)
+        # A thin lune is not compact, but its circle fit shows it is part of a round pit.
+        if method != "circle" and _compactness(m) < p.min_compactness:
+            continue
         d_m = 2.0 * np.sqrt(full.sum() / np.pi) * mpp
         if not p.min_diameter_m <= d_m <= p.max_diameter_m * 1.2:
             continue
+        fr, fc = np.nonzero(full)
+        centre = np.array([fc.mean() + x0, fr.mean() + y0])
         if center_px is not None:
+            # The region containing the given centre, else the nearest within reach.
             tc, tr = round(cx) - x0, round(cy) - y0
             inside = 0 <= tr < full.shape[0] and 0 <= tc < full.shape[1] and full[tr, tc]
-            r_px = d_m / 2 / mpp
-            fr, fc = np.nonzero(full)
             gap = 0.0 if inside else float(np.min(np.hypot(fc - tc, fr - tr)))
-            if gap > p.max_center_offset_frac * r_px:
+            if gap > p.max_center_offset_frac * d_m / 2 / mpp:
                 continue
-            # Containing regions first; among them the largest (the whole pit, not a
-            # nested part of its shadow).
-            score = (gap, -d_m)
+            score = (gap, float(np.hypot(*(centre - target))))
         else:
-            score = (dist, -d_m)
+            score = (float(np.hypot(*(centre - target))), 0.0)
         if best is None or score < best[0]:
             best = (score, full, x0, y0, method)
     if best is None:
@@ -204,7 +267,44 @@ def find_pit(image: np.ndarray, mpp: float, center_px: tuple[float, float] | Non
     _, full, x0, y0, method = best
     mask = np.zeros(img.shape, bool)
     mask[y0:y0 + full.shape[0], x0:x0 + full.shape[1]] = full
+    if method != "circle" and _solidity(mask) < 0.75:  # a lune, not a filled pit
+        mask, method = _merge_pieces(mask, cands, img8, mpp, p) or (mask, method)
     return pit_from_mask(mask, mpp, method)
+
+
+def _merge_pieces(mask: np.ndarray, cands: list[tuple[np.ndarray, int, int]], img8: np.ndarray,
+                  mpp: float, p: PitParams) -> tuple[np.ndarray, str] | None:
+    """Under a high sun the shadow of a pit with a ramp is split in two by the ramp: join the
+    chosen region with nearby dark pieces of comparable size when together they fit one
+    circle (the rim) well. Returns None when no such joint fits."""
+    rr, cc = np.nonzero(mask)
+    centre = np.array([cc.mean(), rr.mean()])
+    extent = float(np.hypot(cc.max() - cc.min(), rr.max() - rr.min()))
+    joint = mask.copy()
+    added = 0
+    for m, x0, y0 in cands:
+        mr, mc = np.nonzero(m)
+        if len(mr) < 0.15 * len(rr):
+            continue
+        piece_centre = np.array([mc.mean() + x0, mr.mean() + y0])
+        if np.hypot(*(piece_centre - centre)) > 1.5 * extent:
+            continue
+        joint[mr + y0, mc + x0] = True
+        added += 1
+    if not added or joint.sum() <= mask.sum():
+        return None
+    jr, jc = np.nonzero(joint)
+    pad = max(3, int(0.15 * p.max_diameter_m / mpp))
+    r0, c0 = max(jr.min() - pad, 0), max(jc.min() - pad, 0)
+    r1, c1 = min(jr.max() + pad + 1, mask.shape[0]), min(jc.max() + pad + 1, mask.shape[1])
+    crop = joint[r0:r1, c0:c1]
+    full, method = _complete(crop, img8[r0:r1, c0:c1], p, keep_pieces=True)
+    d_m = 2.0 * np.sqrt(full.sum() / np.pi) * mpp
+    if method != "circle" or d_m > p.max_diameter_m * 1.2 or d_m / mpp > 2.0 * extent:
+        return None
+    out = np.zeros(mask.shape, bool)
+    out[r0:r1, c0:c1] = full
+    return out, method
 
 
 def pit_from_mask(mask: np.ndarray, mpp: float, method: str = "mask") -> Pit:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -29,7 +30,7 @@ def default_plan(default_site):
 
 def _dense(polyline_rc: np.ndarray, step: float = 0.1) -> np.ndarray:
     pts = [polyline_rc[:1]]
-    for a, b in zip(polyline_rc[:-1], polyline_rc[1:], strict=True):
+    for a, b in itertools.pairwise(polyline_rc):
         n = max(2, int(np.ceil(np.hypot(*(b - a)) / step)) + 1)
         pts.append(a + (b - a) * np.linspace(0, 1, n)[:, None])
     return np.rint(np.concatenate(pts)).astype(int)
@@ -90,7 +91,7 @@ def _cli(argv, capsys):
 def test_plan_command_writes_outputs(small_site, tmp_path, capsys):
     import cv2
 
-    scene, image = small_site
+    _scene, image = small_site
     img = tmp_path / "site.png"
     cv2.imwrite(str(img), image)
     cfg = tmp_path / "m.toml"
@@ -113,7 +114,7 @@ def test_plan_command_writes_outputs(small_site, tmp_path, capsys):
 def test_plan_command_bad_input(small_site, tmp_path, capsys, case):
     import cv2
 
-    scene, image = small_site
+    _scene, image = small_site
     img = tmp_path / "site.png"
     cv2.imwrite(str(img), image)
     cfg = tmp_path / "m.toml"

@@ -3,6 +3,7 @@ Metropolis rule, memoisation and seeding; the config and objectives."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import cv2
@@ -118,7 +119,7 @@ def test_sa_cold_never_goes_uphill(world):
     prob = PairProblem(costmap, obs, MPP, starts, goals, make_objective("deviation", REQ))
     res = anneal(prob, SAConfig(iterations=40, t0_m=1e-9), seed=2)
     energies = [r["current_energy"] for r in res.trace]
-    assert all(b <= a for a, b in zip(energies, energies[1:], strict=False))
+    assert all(b <= a for a, b in itertools.pairwise(energies))
 
 
 def test_objectives():

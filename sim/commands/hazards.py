@@ -2,8 +2,10 @@
 
 Writes ``hazards.geojson`` (a FeatureCollection, one Polygon per hazard in pixel coordinates
 ``(col, row)``, vertices at the centres of the region's boundary cells) and ``hazard_mask.png``
-(255 = hazard), both atomically. 16-bit images are stretched to 8 bits between their 0.5 and
-99.5 percentiles before MSER (see ``planner.hazards``).
+(255 = hazard), both atomically. 8-bit images go to MSER as they are; 16-bit images are mapped
+to 8 bits linearly from their 0.5 to their 99.5 percentile (robust to hot and dead pixels),
+compressing only, never spreading fewer than 256 used levels apart (see
+``planner.hazards.to_uint8``).
 """
 
 from __future__ import annotations

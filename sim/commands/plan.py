@@ -1,4 +1,5 @@
-"""``rover-mission plan``: the paper's LZ-path-goal optimisation on an image (or the default scene)."""
+"""``rover-mission plan``: the paper's LZ-path-goal optimisation on an image (or on the
+built-in default scene)."""
 
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    help="built-in scene: sun elevation in degrees (default 30)")
     p.add_argument("--sun-azimuth", type=float, default=DEFAULT_SUN_AZIMUTH_DEG,
                    help="built-in scene: sun azimuth in degrees clockwise from north (default 125)")
+    p.add_argument("--no-replay", action="store_true",
+                   help="do not write the rerun replay mission.rrd")
 
 
 def register(sub: Any) -> None:
@@ -115,6 +118,19 @@ def write_plan(plan: Plan, image: np.ndarray, provenance: dict[str, Any], out: P
     return paths
 
 
+def write_replay(path: Path, plan: Plan, image: np.ndarray, scene: Any = None,
+                 sim: Any = None) -> Path:
+    """The rerun replay of the mission; prints how to open it."""
+    from sim.replay import record_mission
+
+    t0 = time.perf_counter()
+    out = record_mission(path, plan, image, scene, sim)
+    size_mb = out.stat().st_size / 1e6
+    say(f"  replay: {out} ({size_mb:.1f} MB, {time.perf_counter() - t0:.1f} s); "
+        f"open it with: rerun {out}")
+    return out
+
+
 def main(args: argparse.Namespace) -> int:
     out = run_dir(args.out, "plan")
     plan, image, prov = make_plan(args)
@@ -122,4 +138,6 @@ def main(args: argparse.Namespace) -> int:
     say(plan.summary())
     for name, path in paths.items():
         say(f"{name:>8}: {path}")
+    if not args.no_replay:
+        write_replay(out / "mission.rrd", plan, image, plan.scene)
     return 0

@@ -1,6 +1,7 @@
 """``rover-mission run``: plan, then simulate the plan, in one process (the built-in default
-scene when no image is given). Writes plan.json, plan_overlay.png, rover_map.png, report.json
-and track.npz into one run folder; exit 0 only when the simulated traverse passes."""
+scene when no image is given). Writes plan.json, plan_overlay.png, rover_map.png, report.json,
+track.npz and the replay mission.rrd into one run folder; exit 0 only when the simulated
+traverse passes."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from planner.errors import InputError
 from sim.commands._common import run_dir, say
-from sim.commands.plan import add_plan_arguments, make_plan, write_plan
+from sim.commands.plan import add_plan_arguments, make_plan, write_plan, write_replay
 from sim.commands.simulate import NO_TERRAIN, add_sim_arguments, simulate
 from sim.task import inputs_from_plan
 
@@ -33,4 +34,8 @@ def main(args: argparse.Namespace) -> int:
     paths = write_plan(plan, image, prov, out)
     for name, path in paths.items():
         say(f"{name:>8}: {path}")
-    return simulate(inputs_from_plan(plan, plan.scene), args.hidden_rocks, args.seed, out)
+    code, result = simulate(inputs_from_plan(plan, plan.scene), args.hidden_rocks, args.seed,
+                            out)
+    if not args.no_replay:
+        write_replay(out / "mission.rrd", plan, image, plan.scene, result)
+    return code

@@ -13,7 +13,7 @@ import cv2
 from planner.errors import InputError
 from sim.commands._common import run_dir, say
 from sim.report import write_track
-from sim.task import Mission, MissionInputs, SimConfig, inputs_from_plan_doc
+from sim.task import Mission, MissionInputs, MissionResult, SimConfig, inputs_from_plan_doc
 
 NO_TERRAIN = "simulate needs --scene DIR or --dem FILE"
 
@@ -73,8 +73,9 @@ def load_plan_inputs(plan_path: str | Path, scene_dir: str | None) -> MissionInp
 
 
 def simulate(inputs: MissionInputs, hidden_rocks: int, seed: int, out: Path,
-             config: SimConfig | None = None) -> int:
-    """Set up, drive, write report.json and track.npz into ``out``; 0 if the run passes."""
+             config: SimConfig | None = None) -> tuple[int, MissionResult]:
+    """Set up, drive, write report.json and track.npz into ``out``; exit code 0 if the run
+    passes, and the result (for the replay)."""
     say(f"simulation: {len(inputs.waypoints_m)} waypoints, {inputs.planned_length_m:.1f} m "
         f"planned, {hidden_rocks} hidden rocks on the route (seed {seed})")
     mission = Mission(inputs, hidden_rocks=hidden_rocks, seed=seed, config=config)
@@ -94,10 +95,11 @@ def simulate(inputs: MissionInputs, hidden_rocks: int, seed: int, out: Path,
             f"{r.expanded} expanded")
     for name, p in paths.items():
         say(f"{name:>8}: {p}")
-    return 0 if rep.passed else 1
+    return (0 if rep.passed else 1), result
 
 
 def main(args: argparse.Namespace) -> int:
     inputs = load_plan_inputs(args.plan, args.scene)
     out = run_dir(args.out, "sim")
-    return simulate(inputs, args.hidden_rocks, args.seed, out)
+    code, _ = simulate(inputs, args.hidden_rocks, args.seed, out)
+    return code

@@ -1,0 +1,279 @@
+"""MSER hazard detection: drawn scenes with known hazards, the real Nanedi image, scoring, CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from planner.errors import InputError
+from planner.hazards import (
+    DetectionScore,
+    HazardParams,
+    detect_hazards,
+    evaluate_detection,
+    to_uint8,
+)
+
+REAL = Path("/work/shared/data/real/mars-nanedi-hrsc")
+
+
+def _sun(az_deg: float) -> np.ndarray:
+    a = np.deg2rad(az_deg)
+    return np.array([np.sin(a), -np.cos(a)])  # toward the sun, (col, row)
+
+
+def draw(shape=(400, 400), mpp=1.0, craters=(), rocks=(), az=270.0, seed=0, noise=4.0,
+         background=128.0):
+    """Grey plain with blur and noise; craters (col, row, d_m) as a shadow lune on the sun
+    side and a bright crescent on the far wall; rocks as a bright disc casting a shadow away
+    from the sun."""
+    rng = np.random.default_rng(seed)
+    img = np.full(shape, background)
+    rr, cc = np.mgrid[0:shape[0], 0:shape[1]]
+    s = _sun(az)
+    for x, y, d in craters:
+        r = d / 2 / mpp
+        inside = (cc - x) ** 2 + (rr - y) ** 2 <= r * r
+        lit = (cc - (x - s[0] * 0.9 * r)) ** 2 + (rr - (y - s[1] * 0.9 * r)) ** 2 <= r * r
+        img[inside & ~lit] = 35
+        img[inside & lit & (((cc - x) * s[0] + (rr - y) * s[1]) < -0.3 * r)] = 205
+    for x, y, d in rocks:
+        r = d / 2 / mpp
+        inside = (cc - x) ** 2 + (rr - y) ** 2 <= r * r
+        shadow = (cc - (x - s[0] * r)) ** 2 + (rr - (y - s[1] * r)) ** 2 <= r * r
+        img[shadow & ~inside] = 35
+        img[inside] = 215
+    # A camera's point-spread function: edges ramp over a pixel or so, as in real images.
+    img = cv2.GaussianBlur(img, (0, 0), 0.7)
+    img += rng.normal(0.0, noise, shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _population(seed=1, n_craters=40, n_rocks=12, size=400, mpp=1.0):
+    """Non-overlapping craters 2-20 m and rocks 2-5 m, well inside the image."""
+    rng = np.random.default_rng(seed)
+    items: list[tuple[float, float, float]] = []
+    while len(items) < n_craters + n_rocks:
+        d = rng.uniform(2, 20) if len(items) < n_craters else rng.uniform(2, 5)
+        x, y = rng.uniform(25, size - 25, 2)
+        if all(np.hypot(x - a, y - b) > (d + c) / mpp + 6 for a, b, c in items):
+            items.append((x, y, d))
+    return items[:n_craters], items[n_craters:]
+
+
+@pytest.mark.parametrize("az", [270.0, 90.0, 30.0])
+def test_drawn_hazards_found_and_classified(az):
+    craters, rocks = _population()
+    img = draw(craters=craters, rocks=rocks, az=az)
+    hm = detect_hazards(img, 1.0)
+    truth = np.array(craters + rocks)
+    score = evaluate_detection(hm.occupancy, truth[:, :2], truth[:, 2])
+    # Hazards of 2 m at 1 m/px are at the resolution limit: allow one miss in 52.
+    assert score.recall >= 0.98, score
+    assert score.precision >= 0.95, score  # noise specks are rejected
+    # Sun direction estimated from the crater shading (craters dominate).
+    assert hm.sun_azimuth_deg is not None
+    err = (hm.sun_azimuth_deg - az + 180.0) % 360.0 - 180.0
+    assert abs(err) < 15.0
+    # Each truth hazard's nearest region has the right kind.
+    centres = np.array([r.center_px for r in hm.regions])
+    kinds = [r.kind for r in hm.regions]
+    right = 0
+    for i, (x, y, _) in enumerate(craters + rocks):
+        j = int(np.argmin(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
+        right += kinds[j] == ("crater" if i < len(craters) else "rock")
+    assert right >= 0.8 * len(truth)
+
+
+def test_region_geometry_and_occupancy_consistent():
+    img = draw(craters=[(100.0, 120.0, 16.0)], rocks=[(300.0, 250.0, 4.0)])
+    hm = detect_hazards(img, 1.0, HazardParams(sun_azimuth_deg=270.0))
+    assert len(hm.regions) == 2
+    crater = min(hm.regions, key=lambda r: np.hypot(r.center_px[0] - 100, r.center_px[1] - 120))
+    assert np.hypot(crater.center_px[0] - 100, crater.center_px[1] - 120) < 3.0
+    # Shadow + lit wall + margin: about the crater's size, not a fragment of it.
+    assert 12.0 <= crater.equivalent_diameter_m <= 24.0
+    assert crater.has_dark and crater.has_bright and crater.kind == "crater"
+    # Labels, occupancy and pixel lists agree.
+    assert hm.occupancy.sum() == sum(len(r.pixels) for r in hm.regions)
+    for i, r in enumerate(hm.regions):
+        assert np.all(hm.labels[r.pixels[:, 1], r.pixels[:, 0]] == i + 1)
+        ring = r.outline_px()
+        assert ring.shape[1] == 2 and len(ring) >= 4
+
+
+def test_mpp_converts_size_bounds():
+    # A 6-px dark disc is a 6 m hazard at 1 m/px but a 0.6 m speck at 0.1 m/px (below 2 m).
+    img = np.full((200, 200), 128, np.uint8)
+    cv2.circle(img, (100, 100), 3, 30, -1)
+    assert detect_hazards(img, 1.0).occupancy.any()
+    assert not detect_hazards(img, 0.1).occupancy.any()
+    # A 300 m dark region is terrain at 1 m/px (over max_diameter_m); a 150 m one is not.
+    for radius_px, hazard in ((150, False), (75, True)):
+        big = np.full((500, 500), 128, np.uint8)
+        cv2.circle(big, (250, 250), radius_px, 30, -1)
+        big = cv2.GaussianBlur(big, (0, 0), 0.7)
+        assert detect_hazards(big, 1.0).occupancy[250, 250] == hazard
+
+
+def test_pure_noise_gives_no_hazards():
+    img = draw(noise=6.0, seed=3)
+    assert detect_hazards(img, 1.0).occupancy.sum() == 0
+
+
+def test_bright_and_dark_polarities():
+    img = np.full((200, 200), 128, np.uint8)
+    cv2.circle(img, (50, 50), 5, 20, -1)
+    cv2.circle(img, (150, 150), 5, 240, -1)
+    hm = detect_hazards(img, 1.0)
+    pol = {(round(r.center_px[0] / 50), round(r.center_px[1] / 50)): r.polarity
+           for r in hm.regions}
+    assert pol == {(1, 1): "dark", (3, 3): "bright"}
+
+
+def test_uint16_and_dim_images_match_uint8():
+    craters, rocks = _population(seed=4, n_craters=20, n_rocks=5)
+    img = draw(craters=craters, rocks=rocks)
+    ref = detect_hazards(img, 1.0).occupancy
+    # 8-bit data saved as 16 bits (levels spaced by 257, offset): mapped back level for level.
+    img16 = (img.astype(np.uint16) * 257 + 3).astype(np.uint16)
+    assert np.array_equal(detect_hazards(img16, 1.0).occupancy, ref)
+    # True 16-bit data spanning 0..60000, and a dim 8-bit image at half the contrast (and
+    # at a quarter with the MSER step set from the noise): the detector still finds them.
+    truth = np.array(craters + rocks)
+    wide = (img.astype(np.float64) * 235.0 + np.random.default_rng(0).uniform(0, 200, img.shape))
+    dim2 = (img.astype(np.float64) / 2 + 50).astype(np.uint8)
+    dim4 = (img.astype(np.float64) / 4 + 50).astype(np.uint8)
+    for im, params in ((wide.astype(np.uint16), None), (dim2, None),
+                       (dim4, HazardParams(mser_delta=None))):
+        occ = detect_hazards(im, 1.0, params).occupancy
+        assert evaluate_detection(occ, truth[:, :2], truth[:, 2]).recall >= 0.95
+
+
+def test_to_uint8_levels():
+    a = np.linspace(0, 4000, 10_000).reshape(100, 100).astype(np.uint16)
+    b = to_uint8(a)
+    assert b.dtype == np.uint8 and b.min() == 0 and b.max() == 255
+    assert np.all(np.diff(b.ravel().astype(int)) >= 0)  # monotone
+    # Never expanded: 100 used levels stay 100 grey levels, one apart.
+    c = to_uint8((np.arange(10_000).reshape(100, 100) % 100).astype(np.uint16))
+    assert len(np.unique(c)) == 100 and np.all(np.diff(np.unique(c)) == 1)
+    u8 = np.arange(256, dtype=np.uint8).reshape(16, 16)
+    assert to_uint8(u8) is u8
+    assert np.all(to_uint8(np.full((5, 5), 7, np.uint16)) == 128)
+
+
+def test_deterministic():
+    craters, rocks = _population(seed=5, n_craters=15, n_rocks=5)
+    img = draw(craters=craters, rocks=rocks)
+    a, b = detect_hazards(img, 1.0), detect_hazards(img, 1.0)
+    assert np.array_equal(a.labels, b.labels)
+    assert [r.kind for r in a.regions] == [r.kind for r in b.regions]
+
+
+@pytest.mark.parametrize("image, mpp", [
+    (np.zeros((10, 10, 3), np.uint8), 1.0),
+    (np.zeros((0, 0), np.uint8), 1.0),
+    (np.zeros((2, 50), np.uint8), 1.0),
+    (np.zeros((10, 10), np.uint8), 0.0),
+    (np.zeros((10, 10), np.uint8), -1.0),
+    (np.zeros((10, 10), np.uint8), float("nan")),
+    (np.zeros((10, 10), bool), 1.0),
+])
+def test_bad_inputs(image, mpp):
+    with pytest.raises(InputError):
+        detect_hazards(image, mpp)
+
+
+def test_bad_params():
+    with pytest.raises(InputError):
+        detect_hazards(np.zeros((10, 10), np.uint8), 1.0,
+                       HazardParams(min_diameter_m=5.0, max_diameter_m=2.0))
+
+
+def test_evaluate_detection_counts():
+    occ = np.zeros((100, 100), bool)
+    occ[10:13, 10:13] = True  # hits truth 0
+    occ[50, 50] = True  # hits truth 1 (on its disc's edge)
+    occ[90:95, 90:95] = True  # false alarm
+    centres = np.array([[11.0, 11.0], [46.0, 50.0], [70.0, 20.0]])
+    diam = np.array([4.0, 8.0, 6.0])  # truth 1 radius 4: cell (50, 50) is 4 px away
+    s = evaluate_detection(occ, centres, diam)
+    assert isinstance(s, DetectionScore)
+    assert (s.n_truth, s.n_truth_detected, s.n_detected, s.n_detected_true) == (3, 2, 3, 2)
+    assert s.recall == pytest.approx(2 / 3) and s.precision == pytest.approx(2 / 3)
+    # A truth hazard left out of recall still makes its detection a true positive.
+    s2 = evaluate_detection(occ, centres, diam, recall_mask=np.array([True, False, True]))
+    assert (s2.n_truth, s2.n_truth_detected, s2.n_detected_true) == (2, 1, 2)
+    # Just out of reach: radius 3.9 px no longer covers (50, 50).
+    s3 = evaluate_detection(occ, centres, np.array([4.0, 7.8, 6.0]))
+    assert s3.n_truth_detected == 1
+    # Discs running off the image are clipped, not an error.
+    s4 = evaluate_detection(occ, np.array([[-2.0, 11.0]]), np.array([30.0]))
+    assert s4.n_truth_detected == 1
+
+
+@pytest.mark.skipif(not (REAL / "image.png").exists(), reason="real image not present")
+def test_real_image_recall_sanity():
+    img = cv2.imread(str(REAL / "image.png"), cv2.IMREAD_UNCHANGED)
+    labels = np.loadtxt(REAL / "craters.csv", delimiter=",", skiprows=1)  # x_px, y_px, d_px
+    hm = detect_hazards(img, 12.5)
+    s = evaluate_detection(hm.occupancy, labels[:, :2], labels[:, 2])
+    print(f"\nNanedi (12.5 m/px, default params): {s}")
+    assert s.recall > 0.3 and s.precision > 0.1, s
+    # Sun from the left (SOURCE.md): the estimate must point west-ish.
+    assert hm.sun_azimuth_deg is not None and 225.0 <= hm.sun_azimuth_deg <= 335.0
+
+
+def test_hazards_command(tmp_path, monkeypatch):
+    import sim.cli
+
+    monkeypatch.setattr(sim.cli, "COMMANDS", ("hazards",))  # this command alone
+    craters, rocks = _population(seed=6, n_craters=10, n_rocks=4)
+    img = draw(craters=craters, rocks=rocks)
+    src = tmp_path / "site.png"
+    cv2.imwrite(str(src), img.astype(np.uint16) * 200)  # 16-bit input
+    out = tmp_path / "out"
+    assert sim.cli.main(["hazards", str(src), "--mpp", "1.0", "--out", str(out)]) == 0
+    gj = json.loads((out / "hazards.geojson").read_text())
+    mask = cv2.imread(str(out / "hazard_mask.png"), cv2.IMREAD_UNCHANGED)
+    assert gj["type"] == "FeatureCollection" and len(gj["features"]) >= 10
+    assert set(np.unique(mask)) <= {0, 255}
+    hm = detect_hazards(img, 1.0)
+    assert np.array_equal(mask == 255, hm.occupancy)
+    f = gj["features"][0]
+    ring = np.array(f["geometry"]["coordinates"][0])
+    assert f["geometry"]["type"] == "Polygon" and np.array_equal(ring[0], ring[-1])
+    assert f["properties"]["kind"] in ("crater", "rock", "mound", "unknown")
+    # centre_m in the site frame: x east, y north, origin at the image centre.
+    cx, cy = f["properties"]["centre_px"]
+    assert f["properties"]["centre_m"] == pytest.approx([cx - 199.5, 199.5 - cy], abs=0.01)
+    # Bad input: one-line error, exit code 2.
+    assert sim.cli.main(["hazards", str(tmp_path / "missing.png"), "--mpp", "1"]) == 2
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_recall_on_generated_scene_across_sun_elevations(seed):
+    """Recall >= 0.9 for truth hazards of 2 m and more at sun elevations 10, 30 and 60 deg
+    (matching rule: evaluate_detection); precision printed, not asserted."""
+    try:
+        from sim.scene import SceneParams, generate_scene, render_orbital
+    except ImportError as exc:  # the generator is written in parallel
+        pytest.skip(f"scene generator not available: {exc}")
+    scene = generate_scene(SceneParams(seed=seed, extent_m=512.0))
+    hz = [h for h in scene.hazards if h.kind != "pit"]  # the pit is planner.pit's job
+    centres = np.array([[h.col, h.row] for h in hz])
+    diam_px = np.array([h.diameter_m for h in hz]) / scene.frame.mpp
+    big_enough = diam_px * scene.frame.mpp >= 2.0
+    assert big_enough.sum() >= 20
+    for elevation in (10.0, 30.0, 60.0):
+        image = render_orbital(scene, sun_elevation_deg=elevation)
+        hm = detect_hazards(image, scene.frame.mpp)
+        s = evaluate_detection(hm.occupancy, centres, diam_px, recall_mask=big_enough)
+        print(f"\nscene seed {seed}, sun {elevation:.0f} deg: {s}; "
+              f"occupancy {hm.occupancy.mean():.3f}")
+        assert s.recall >= 0.9, (elevation, s)
