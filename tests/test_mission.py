@@ -14,6 +14,8 @@ from planner.mission import plan_mission
 from sim.cli import main as cli
 from sim.scene import SceneParams, generate_scene, render_orbital
 
+FIELD_SLACK_CELLS = 2.0  # see test_field_le_exhaustive_le_sa_on_a_scene
+
 
 @pytest.fixture(scope="module")
 def default_site():
@@ -79,7 +81,11 @@ def test_field_le_exhaustive_le_sa_on_a_scene(small_site, objective):
     res = {o: plan_mission(image, scene.frame.mpp, base.replace(optimizer=o), seed=1)
            for o in ("field", "exhaustive", "sa")}
     e = {o: r.best.energy for o, r in res.items()}
-    assert e["field"] <= e["exhaustive"] + 1e-9 <= e["sa"] + 2e-9, e
+    # exhaustive and SA search the same space (each start with its KNN goal): exact.
+    assert e["exhaustive"] <= e["sa"] + 1e-9, e
+    # field searches each start with its path-nearest rim goal: a different space, so it can
+    # trail by the polyline's discretisation (a cell or two), never by more.
+    assert e["field"] <= e["exhaustive"] + FIELD_SLACK_CELLS * scene.frame.mpp, e
 
 
 def _cli(argv, capsys):

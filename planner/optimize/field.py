@@ -1,6 +1,13 @@
 """The field optimiser: one multi-source shortest-path pass from every rim goal gives each cell
-its path length to the rim (and which rim cell it reaches), hence the optimum over all viable
-starts and all rim goals at once, with no Euclidean-nearest approximation.
+its path length to the rim (and which rim cell it reaches), hence, for every viable start at
+once, its shortest route to the rim: the pairing the paper approximates by the Euclidean-nearest
+rim cell, without the approximation.
+
+Its solution space is therefore "each start with its path-nearest rim goal", not the paper's
+"each start with its Euclidean-nearest goal". For an objective that prefers shorter routes the
+two coincide or field wins; for a target length (deviation, at-least) field can trail the
+exhaustive optimum of the paper's space by a cell or two of polyline length, and usually beats
+it (the tests bound the gap).
 
 Lengths are scored along the waypoint polyline, which only a path extraction gives. A branch and
 bound keeps that cheap and exact: the polyline length lies between the straight-line distance
