@@ -141,6 +141,32 @@ def inputs_from_plan(plan: Any, scene: Any) -> MissionInputs:
                          planned_length_m=float(plan.length_m))
 
 
+def inputs_from_terrain(doc: dict[str, Any], rover_map: np.ndarray, elevation_m: np.ndarray,
+                        terrain_source: str) -> MissionInputs:
+    """Inputs for a plan made on a real image: no truth scene, so the terrain is a DEM or the
+    photoclinometric surface, and the only rocks are the hidden ones placed on the route."""
+    base = _plan_doc_fields(doc)
+    empty = Rocks(np.empty(0), np.empty(0), np.empty(0), np.empty(0))
+    return MissionInputs(frame=base["frame"], elevation_m=np.asarray(elevation_m, np.float32),
+                         rocks=empty, rover_obstacle=np.asarray(rover_map) > 127,
+                         waypoints_m=base["wp"], requirement_m=base["req"],
+                         margin_m=base["margin"], planned_length_m=base["length"],
+                         terrain_source=terrain_source)
+
+
+def _plan_doc_fields(doc: dict[str, Any]) -> dict[str, Any]:
+    try:
+        rows, cols = (int(v) for v in doc["frame"]["shape_rows_cols"])
+        return {"frame": GridFrame((rows, cols), float(doc["frame"]["mpp"])),
+                "wp": np.asarray(doc["waypoints"]["m"], dtype=np.float64),
+                "req": float(doc["config"]["requirement_m"]),
+                "margin": float(doc["config"]["rover"]["margin_m"]),
+                "length": float(doc["lengths_m"]["polyline"])}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"plan.json: missing or bad field ({exc}); expected a file written by "
+                         f"'rover-mission plan'") from None
+
+
 def inputs_from_plan_doc(doc: dict[str, Any], rover_map: np.ndarray, scene: Any
                          ) -> MissionInputs:
     """Inputs from a parsed plan.json, its rover_map.png (255 = blocked) and the scene."""

@@ -38,10 +38,12 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed for LZ sampling and SA (default 0)")
     p.add_argument("--scene-seed", type=int, default=0,
                    help="seed of the built-in scene when no image is given (default 0)")
-    p.add_argument("--sun-elevation", type=float, default=DEFAULT_SUN_ELEVATION_DEG,
-                   help="built-in scene: sun elevation in degrees (default 30)")
-    p.add_argument("--sun-azimuth", type=float, default=DEFAULT_SUN_AZIMUTH_DEG,
-                   help="built-in scene: sun azimuth in degrees clockwise from north (default 125)")
+    p.add_argument("--sun-elevation", type=float, metavar="DEG",
+                   help="sun elevation in degrees: of the built-in scene's rendering (default "
+                   "30), or of a real image (used by photoclinometry in run/simulate)")
+    p.add_argument("--sun-azimuth", type=float, metavar="DEG",
+                   help="sun azimuth in degrees clockwise from north (image up): of the "
+                   "built-in scene (default 125) or of a real image")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
 
@@ -72,6 +74,10 @@ def make_plan(args: argparse.Namespace) -> tuple[Plan, np.ndarray, dict[str, Any
     cfg = cfg.replace(**changes) if changes else cfg
     scene = None
     if args.image is None:
+        if args.sun_elevation is None:
+            args.sun_elevation = DEFAULT_SUN_ELEVATION_DEG
+        if args.sun_azimuth is None:
+            args.sun_azimuth = DEFAULT_SUN_AZIMUTH_DEG
         if args.mpp is not None:
             raise InputError("--mpp applies to a given IMAGE; the built-in scene has its own scale")
         say(f"built-in scene: seed {args.scene_seed}, sun elevation {args.sun_elevation:g} deg, "

@@ -8,11 +8,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
+
 from planner.errors import InputError
 from sim.commands._common import run_dir, say
 from sim.commands.plan import add_plan_arguments, make_plan, write_plan, write_replay
-from sim.commands.simulate import NO_TERRAIN, add_sim_arguments, simulate
-from sim.task import inputs_from_plan
+from sim.commands.simulate import NO_TERRAIN, add_sim_arguments, image_terrain, simulate
+from sim.task import inputs_from_plan, inputs_from_terrain
 
 
 def register(sub: Any) -> None:
@@ -25,8 +27,9 @@ def register(sub: Any) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.image is not None:
-        # A real image has no truth terrain to drive on (yet): fail before planning.
+    real = args.image is not None
+    if real and args.dem is None and (args.sun_elevation is None or args.sun_azimuth is None):
+        # A real image has no truth terrain: say what is missing before planning.
         raise InputError(NO_TERRAIN)
     out = run_dir(args.out, "run")
     plan, image, prov = make_plan(args)
@@ -34,8 +37,15 @@ def main(args: argparse.Namespace) -> int:
     paths = write_plan(plan, image, prov, out)
     for name, path in paths.items():
         say(f"{name:>8}: {path}")
-    code, result = simulate(inputs_from_plan(plan, plan.scene), args.hidden_rocks, args.seed,
-                            out)
+    if real:
+        elev, source = image_terrain(image, plan.frame.mpp, args.dem, args.sun_elevation,
+                                     args.sun_azimuth)
+        doc = plan.to_dict(with_trace=False)
+        inputs = inputs_from_terrain(doc, plan.rover_obstacle.astype(np.uint8) * 255, elev,
+                                     source)
+    else:
+        inputs = inputs_from_plan(plan, plan.scene)
+    code, result = simulate(inputs, args.hidden_rocks, args.seed, out)
     if not args.no_replay:
         write_replay(out / "mission.rrd", plan, image, plan.scene, result)
     return code

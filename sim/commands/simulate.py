@@ -9,18 +9,30 @@ from pathlib import Path
 from typing import Any
 
 import cv2
+import numpy as np
 
 from planner.errors import InputError
 from sim.commands._common import run_dir, say
 from sim.report import write_track
-from sim.task import Mission, MissionInputs, MissionResult, SimConfig, inputs_from_plan_doc
+from sim.task import (
+    Mission,
+    MissionInputs,
+    MissionResult,
+    SimConfig,
+    inputs_from_plan_doc,
+    inputs_from_terrain,
+)
 
-NO_TERRAIN = "simulate needs --scene DIR or --dem FILE"
+NO_TERRAIN = ("simulate needs terrain: --scene DIR for a synthetic scene, --dem FILE or "
+              "--sun-elevation/--sun-azimuth for a plan on a real image")
 
 
 def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True) -> None:
     p.add_argument("--hidden-rocks", type=int, default=3, metavar="N",
                    help="rocks put on the planned route to exercise replanning (default 3)")
+    p.add_argument("--dem", metavar="FILE", help="for a plan on a real image: a co-registered "
+                   "elevation GeoTIFF (e.g. an LROC NAC DTM); without it the terrain comes from "
+                   "the image by photoclinometry")
     if with_seed:
         p.add_argument("--seed", type=int, default=0,
                        help="seed for the hidden rocks (default 0)")
@@ -34,11 +46,36 @@ def register(sub: Any) -> None:
     p.add_argument("--scene", metavar="DIR", help="scene folder written by 'rover-mission "
                    "scene' (default: regenerate the built-in scene the plan names)")
     add_sim_arguments(p)
+    p.add_argument("--sun-elevation", type=float, metavar="DEG", help="for photoclinometry of a "
+                   "real image: the sun elevation of the image (from its metadata)")
+    p.add_argument("--sun-azimuth", type=float, metavar="DEG", help="for photoclinometry: sun "
+                   "azimuth, degrees clockwise from image up (north)")
     p.add_argument("--out", help="output folder (default logs/sim-<time>)")
     p.set_defaults(func=main)
 
 
-def load_plan_inputs(plan_path: str | Path, scene_dir: str | None) -> MissionInputs:
+def image_terrain(image: np.ndarray, mpp: float, dem: str | None, sun_elevation_deg: float | None,
+                  sun_azimuth_deg: float | None) -> tuple[np.ndarray, str]:
+    """Terrain for a plan on a real image: the DEM when given, else photoclinometry."""
+    from sim.terrain_source import describe_source, load_dem, photoclinometry
+
+    if dem is not None:
+        elev, _ = load_dem(dem, image.shape[:2], mpp)
+        source = describe_source("dem", path=dem)
+    else:
+        if sun_elevation_deg is None or sun_azimuth_deg is None:
+            raise InputError("a plan on a real image needs terrain: give --dem FILE, or "
+                             "--sun-elevation DEG and --sun-azimuth DEG for photoclinometry")
+        elev = photoclinometry(image, mpp, sun_elevation_deg, sun_azimuth_deg)
+        source = describe_source("photoclinometry", sun_elevation_deg=sun_elevation_deg,
+                                 sun_azimuth_deg=sun_azimuth_deg)
+    say(f"terrain: {source}")
+    return elev, source
+
+
+def load_plan_inputs(plan_path: str | Path, scene_dir: str | None, dem: str | None = None,
+                     sun_elevation_deg: float | None = None,
+                     sun_azimuth_deg: float | None = None) -> MissionInputs:
     """Read plan.json and rover_map.png, and the scene that holds the truth terrain."""
     path = Path(plan_path)
     if not path.is_file():
@@ -67,6 +104,13 @@ def load_plan_inputs(plan_path: str | Path, scene_dir: str | None) -> MissionInp
         seed = int(prov["builtin_scene"]["seed"])
         say(f"scene: built-in, seed {seed} (regenerated)")
         scene = generate_scene(SceneParams(seed=seed))
+    elif "image" in prov:
+        from planner.imageio import load_image
+
+        img = load_image(prov["image"]["path"], prov["image"].get("mpp"))
+        elev, source = image_terrain(img.pixels, img.mpp, dem, sun_elevation_deg,
+                                     sun_azimuth_deg)
+        return inputs_from_terrain(doc, rover_map, elev, source)
     else:
         raise InputError(NO_TERRAIN)
     return inputs_from_plan_doc(doc, rover_map, scene)
@@ -99,7 +143,8 @@ def simulate(inputs: MissionInputs, hidden_rocks: int, seed: int, out: Path,
 
 
 def main(args: argparse.Namespace) -> int:
-    inputs = load_plan_inputs(args.plan, args.scene)
+    inputs = load_plan_inputs(args.plan, args.scene, args.dem, args.sun_elevation,
+                              args.sun_azimuth)
     out = run_dir(args.out, "sim")
     code, _ = simulate(inputs, args.hidden_rocks, args.seed, out)
     return code
