@@ -102,6 +102,7 @@ def make_plan(args: argparse.Namespace) -> tuple[Plan, np.ndarray, dict[str, Any
         raise InputError("give --pit-center or --pit-center-m, not both")
     if centre_m is not None:
         centre = tuple(float(v) for v in frame.m_to_px(np.array(centre_m)))
+    provenance["pit_center_px"] = None if centre is None else [float(v) for v in centre]
     say(f"planning: optimizer {cfg.optimizer}, objective {cfg.objective}, "
         f"requirement {cfg.requirement_m:g} m")
     plan = plan_mission(image, mpp, cfg, pit_center_px=centre, seed=args.seed, progress=True,
@@ -135,6 +136,21 @@ def write_replay(path: Path, plan: Plan, image: np.ndarray, scene: Any = None,
     say(f"  replay: {out} ({size_mb:.1f} MB, {time.perf_counter() - t0:.1f} s); "
         f"open it with: rerun {out}")
     return out
+
+
+def rebuild_plan(doc: dict[str, Any], image: np.ndarray) -> Plan | None:
+    """Re-make the in-memory plan of a plan.json (planning is deterministic given the image,
+    config, seed and pit hint), for the replay; None if it no longer matches the file."""
+    from planner.config import config_from_dict
+
+    prov = doc.get("provenance") or {}
+    centre = prov.get("pit_center_px")
+    plan = plan_mission(image, float(doc["frame"]["mpp"]), config_from_dict(doc["config"]),
+                        pit_center_px=None if centre is None else tuple(centre),
+                        seed=int(doc["seed"]))
+    if [float(v) for v in doc["lz"]["px"]] != [float(plan.lz_rc[1]), float(plan.lz_rc[0])]:
+        return None
+    return plan
 
 
 def main(args: argparse.Namespace) -> int:

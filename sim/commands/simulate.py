@@ -50,6 +50,8 @@ def register(sub: Any) -> None:
                    "real image: the sun elevation of the image (from its metadata)")
     p.add_argument("--sun-azimuth", type=float, metavar="DEG", help="for photoclinometry: sun "
                    "azimuth, degrees clockwise from image up (north)")
+    p.add_argument("--no-replay", action="store_true",
+                   help="do not write the rerun replay mission.rrd")
     p.add_argument("--out", help="output folder (default logs/sim-<time>)")
     p.set_defaults(func=main)
 
@@ -146,5 +148,40 @@ def main(args: argparse.Namespace) -> int:
     inputs = load_plan_inputs(args.plan, args.scene, args.dem, args.sun_elevation,
                               args.sun_azimuth)
     out = run_dir(args.out, "sim")
-    code, _ = simulate(inputs, args.hidden_rocks, args.seed, out)
+    code, result = simulate(inputs, args.hidden_rocks, args.seed, out)
+    if not args.no_replay:
+        replay_from_doc(Path(args.plan), args.scene, out, result)
     return code
+
+
+def replay_from_doc(plan_path: Path, scene_dir: str | None, out: Path,
+                    result: MissionResult) -> None:
+    """The replay needs the in-memory plan (candidates, hazards, SA trace): re-make it from the
+    plan's provenance, which is deterministic, and check it is the plan in the file."""
+    from sim.commands.plan import builtin_image, rebuild_plan, write_replay
+
+    doc = json.loads(plan_path.read_text(encoding="utf-8"))
+    prov = doc.get("provenance") or {}
+    scene = None
+    if scene_dir is not None:
+        from sim.scene import load_scene
+
+        scene, image, _ = load_scene(scene_dir)
+    elif "builtin_scene" in prov:
+        b = prov["builtin_scene"]
+        image, scene = builtin_image(int(b["seed"]), float(b["sun_elevation_deg"]),
+                                     float(b["sun_azimuth_deg"]))
+    elif "image" in prov:
+        from planner.imageio import load_image
+
+        image = load_image(prov["image"]["path"], prov["image"].get("mpp")).pixels
+    else:
+        say("  replay: skipped (the plan names no image to rebuild it from)")
+        return
+    say("  replay: re-making the plan from its provenance (deterministic) ...")
+    plan = rebuild_plan(doc, image)
+    if plan is None:
+        say("  replay: skipped (re-planning from the provenance gives another plan: was "
+            "plan.json edited, or made by another version?)")
+        return
+    write_replay(out / "mission.rrd", plan, image, scene, result)
