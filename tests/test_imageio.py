@@ -11,9 +11,6 @@ from planner import imageio
 from planner.errors import InputError
 from planner.imageio import load_image, to_uint8
 
-REAL = "../shared/data/real/mars-nanedi-hrsc/image.png"
-
-
 def _geotiff(path, arr, mpp):
     tifffile.imwrite(path, arr, extratags=[
         (imageio.GEOTIFF_PIXEL_SCALE_TAG, "d", 3, (mpp, mpp, 0.0), True),
@@ -120,6 +117,6 @@ def test_bad_inputs_one_line(tmp_path, case, monkeypatch):
     assert str(p) in msg or "--mpp" in msg
 
 
-def test_real_image_loads():
-    img = load_image(REAL, mpp=12.5)
+def test_real_image_loads(real_dir):
+    img = load_image(real_dir / "image.png", mpp=12.5)
     assert img.shape == (1700, 1700) and img.pixels.dtype == np.uint8
