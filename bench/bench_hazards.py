@@ -1,10 +1,14 @@
 """Hazard and pit detection: time on the default 2560 x 2560 scene, recall/precision across sun
-elevations, and the real Nanedi image against its hand labels.
+elevations (with the sun elevation given, as an image label gives it, and without), the full
+pipeline's viable LZ fraction and plan length, and the real Nanedi image against its labels.
 
     /work/venv/bin/python bench/bench_hazards.py [--seed 0] [--extent 2560] [--repeat 3]
+        [--elevations 10,20,30,45,60] [--no-plan]
 
 Times are printed beside a baseline run in the same process: one bare OpenCV MSER pass over
-the same image (``detect_hazards`` makes two, one per polarity, plus its filters).
+the same image (``detect_hazards`` makes two, one per polarity, plus its filters). The plan
+columns run ``plan_mission(image, mpp, MissionConfig())`` with its hazard stage given the sun
+elevation (``plan_mission`` itself does not pass one yet; "sun" = None is what it does now).
 """
 
 from __future__ import annotations
@@ -19,7 +23,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from planner.hazards import detect_hazards, evaluate_detection
+import planner.mission as mission
+from planner.config import MissionConfig
+from planner.errors import InputError
+from planner.hazards import HazardParams, detect_hazards, evaluate_detection
 from planner.pit import find_pit
 
 REAL = Path("/work/shared/data/real/mars-nanedi-hrsc")
@@ -40,7 +47,22 @@ def bare_mser(img8: np.ndarray) -> None:
     m.detectRegions(img8)
 
 
-def scene_table(seed: int, extent_m: float, repeat: int) -> None:
+def plan_figures(image: np.ndarray, mpp: float, params: HazardParams) -> tuple[float, float]:
+    """Viable LZ fraction and at-least plan length [m] of the full pipeline, its hazard stage
+    run with ``params`` (NaN, NaN when no plan can be made)."""
+    original = mission.detect_hazards
+    mission.detect_hazards = lambda im, m: original(im, m, params)
+    try:
+        plan = mission.plan_mission(image, mpp, MissionConfig())
+        return plan.candidates.viable_fraction, plan.length_m
+    except InputError:
+        return float("nan"), float("nan")
+    finally:
+        mission.detect_hazards = original
+
+
+def scene_table(seed: int, extent_m: float, repeat: int, elevations: list[float],
+                with_plan: bool) -> None:
     from sim.scene import SceneParams, generate_scene, render_orbital
 
     scene = generate_scene(SceneParams(seed=seed, extent_m=extent_m))
@@ -58,23 +80,29 @@ def scene_table(seed: int, extent_m: float, repeat: int) -> None:
     truth_pit = np.zeros(scene.frame.shape, np.uint8)
     cv2.fillPoly(truth_pit, [np.round(scene.pit.outline_px).astype(np.int32)], 1)
     truth_pit = truth_pit.astype(bool)
+    cover = (scene.hazard_mask & ~truth_pit).mean()  # hazards other than the pit
 
     print(f"scene seed {seed}: {scene.frame.cols} x {scene.frame.rows} px at {mpp} m/px, "
-          f"{int(big.sum())} truth hazards >= 2 m (pit excluded)")
-    print("  sun  recall  precision  prec(any crater)  occupancy  regions  detect_s  "
-          "ratio_vs_1_mser  pit_IoU  pit_s")
-    for elevation in (10.0, 30.0, 60.0):
+          f"{int(big.sum())} truth hazards >= 2 m (pit excluded), cover {cover:.4f}")
+    print("  sun  given  recall  precision  prec(any crater)  occ/truth  regions  detect_s  "
+          "ratio_vs_1_mser  viable  plan_m  pit_IoU")
+    for elevation in elevations:
         image = render_orbital(scene, sun_elevation_deg=elevation)
         t_base, _ = best_of(lambda im=image: bare_mser(im), repeat)
-        t_det, hm = best_of(lambda im=image: detect_hazards(im, mpp), repeat)
-        s = evaluate_detection(hm.occupancy, centres, diam_px, recall_mask=big)
-        s_any = evaluate_detection(hm.occupancy, all_c, all_d,
-                                   recall_mask=np.zeros(len(all_d), bool))
-        t_pit, pit = best_of(lambda im=image: find_pit(im, mpp), repeat)
+        pit = find_pit(image, mpp)
         iou = (pit.mask & truth_pit).sum() / (pit.mask | truth_pit).sum()
-        print(f"  {elevation:3.0f}  {s.recall:6.3f}  {s.precision:9.3f}  {s_any.precision:16.3f}"
-              f"  {hm.occupancy.mean():9.3f}  {len(hm.regions):7d}  {t_det:8.2f}  "
-              f"{t_det / t_base:15.1f}  {iou:7.3f}  {t_pit:5.2f}")
+        for given in (True, False):
+            params = HazardParams(sun_elevation_deg=elevation if given else None)
+            t_det, hm = best_of(lambda im=image, pp=params: detect_hazards(im, mpp, pp), repeat)
+            s = evaluate_detection(hm.occupancy, centres, diam_px, recall_mask=big)
+            s_any = evaluate_detection(hm.occupancy, all_c, all_d,
+                                       recall_mask=np.zeros(len(all_d), bool))
+            occ = (hm.occupancy & ~pit.mask).mean() / cover
+            viable, length = plan_figures(image, mpp, params) if with_plan else (np.nan, np.nan)
+            print(f"  {elevation:3.0f}  {'yes' if given else 'no ':>5}  {s.recall:6.3f}  "
+                  f"{s.precision:9.3f}  {s_any.precision:16.3f}  {occ:9.2f}  {len(hm.regions):7d}"
+                  f"  {t_det:8.2f}  {t_det / t_base:15.1f}  {viable:6.3f}  {length:6.1f}  "
+                  f"{iou:7.3f}", flush=True)
 
 
 def real_image(repeat: int) -> None:
@@ -86,7 +114,8 @@ def real_image(repeat: int) -> None:
     t_base, _ = best_of(lambda: bare_mser(img), repeat)
     t_det, hm = best_of(lambda: detect_hazards(img, 12.5), repeat)
     s = evaluate_detection(hm.occupancy, labels[:, :2], labels[:, 2])
-    print("Nanedi HRSC (1700 x 1700 px, 12.5 m/px, 409 labelled craters, default params):")
+    print("Nanedi HRSC (1700 x 1700 px, 12.5 m/px, 409 labelled craters, default params, sun "
+          "elevation unknown):")
     print(f"  {s}; occupancy {hm.occupancy.mean():.3f}; sun azimuth estimate "
           f"{hm.sun_azimuth_deg if hm.sun_azimuth_deg is None else round(hm.sun_azimuth_deg)}"
           f" deg (sun from the left = 270); {t_det:.2f} s = {t_det / t_base:.1f} x one MSER pass")
@@ -95,6 +124,13 @@ def real_image(repeat: int) -> None:
         ss = evaluate_detection(hm.occupancy, labels[:, :2], labels[:, 2], recall_mask=sel)
         print(f"    labels {lo:3d}-{hi:3d} px: recall {ss.recall:.3f} ({ss.n_truth_detected}/"
               f"{ss.n_truth})")
+    # Its elevation is not in SOURCE.md: what each assumed value would keep. The labels are
+    # all craters, degraded ones included, which the steepness test is meant to drop.
+    for elevation in (20.0, 30.0, 45.0, 60.0):
+        hm = detect_hazards(img, 12.5, HazardParams(sun_elevation_deg=elevation))
+        s = evaluate_detection(hm.occupancy, labels[:, :2], labels[:, 2])
+        print(f"  assuming sun elevation {elevation:.0f} deg: {s}; occupancy "
+              f"{hm.occupancy.mean():.3f}")
 
 
 def main() -> None:
@@ -102,9 +138,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--extent", type=float, default=2560.0, help="scene side, m")
     ap.add_argument("--repeat", type=int, default=3, help="timing: best of N")
+    ap.add_argument("--elevations", default="10,20,30,45,60", help="sun elevations, deg")
+    ap.add_argument("--no-plan", action="store_true", help="skip the full-pipeline columns")
     args = ap.parse_args()
+    elevations = [float(v) for v in args.elevations.split(",")]
     try:
-        scene_table(args.seed, args.extent, args.repeat)
+        scene_table(args.seed, args.extent, args.repeat, elevations, not args.no_plan)
     except ImportError as exc:
         print(f"scene generator not available ({exc}); real image only")
     real_image(args.repeat)

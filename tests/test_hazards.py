@@ -277,3 +277,83 @@ def test_recall_on_generated_scene_across_sun_elevations(seed):
         print(f"\nscene seed {seed}, sun {elevation:.0f} deg: {s}; "
               f"occupancy {hm.occupancy.mean():.3f}")
         assert s.recall >= 0.9, (elevation, s)
+
+
+def _render_bowls(elevation_deg: float, degraded_ratio: float) -> tuple[np.ndarray, list]:
+    """A smooth 240 m plain with fresh bowls (Pike: depth/D 0.2, rim 0.04 D, ejecta to 3
+    radii) and degraded dimples of the same sizes (6, 12, 20 m), rendered at 1 m/px; returns
+    the image and the bowls as (col, row, D, fresh)."""
+    from sim.scene.render import render_surface
+
+    rr, cc = np.mgrid[0:240, 0:240].astype(float)
+    z = np.zeros(rr.shape)
+    items = [(x, y, d_m, i % 2 == 0) for i, (x, y, d_m) in enumerate(
+        [(60, 60, 12), (180, 60, 12), (60, 180, 20), (180, 180, 20), (120, 120, 6), (40, 120, 6)])]
+    for x, y, d_m, fresh in items:
+        rho = np.hypot(cc - x, rr - y) / (d_m / 2)
+        if fresh:
+            d, h = 0.2 * d_m, 0.04 * d_m
+            ejecta = h * (np.maximum(rho, 1.0) ** -3 - 1 / 27) / (1 - 1 / 27)
+            z += np.where(rho < 1, -d + (d + h) * rho**2, np.where(rho < 3, ejecta, 0.0))
+        else:  # a cosine dimple: walls at most atan(pi * depth/D)
+            z += np.where(rho < 1, -degraded_ratio * d_m * 0.5 * (1 + np.cos(np.pi * rho)), 0.0)
+    img = render_surface(z.astype(np.float32), np.full(z.shape, 0.09, np.float32), 1.0,
+                         sun_elevation_deg=elevation_deg, sun_azimuth_deg=125.0, noise_seed=3)
+    return img, items
+
+
+@pytest.mark.parametrize("elevation, degraded_ratio", [(10.0, 0.06), (20.0, 0.06), (30.0, 0.09)])
+def test_steepness_keeps_fresh_bowls_and_drops_degraded(elevation, degraded_ratio):
+    """Same-sized bowls, rendered with the scene's photometry: with the sun elevation given,
+    the fresh ones (walls ~40 deg) stay and the shallow ones (walls 11-16 deg) go; without it
+    both are detected (so it is the steepness test that tells them apart)."""
+    img, items = _render_bowls(elevation, degraded_ratio)
+
+    def found(hm):
+        out = []
+        for x, y, d_m, _ in items:
+            r = int(d_m // 2)
+            out.append(bool(hm.occupancy[y - r:y + r + 1, x - r:x + r + 1].any()))
+        return np.array(out)
+
+    fresh = np.array([f for *_, f in items])
+    with_sun = found(detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=elevation)))
+    without = found(detect_hazards(img, 1.0))
+    assert with_sun[fresh].all() and not with_sun[~fresh].any(), with_sun
+    assert without[fresh].all() and without[~fresh].sum() >= 2, without
+
+
+def test_sun_elevation_validated_and_reported():
+    img = draw(craters=[(100.0, 120.0, 16.0)])
+    hm = detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=35.0))
+    assert hm.sun_elevation_deg == 35.0 and detect_hazards(img, 1.0).sun_elevation_deg is None
+    for bad in (0.0, -5.0, 95.0, float("nan")):
+        with pytest.raises(InputError):
+            detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=bad))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_precision_on_generated_scene_with_sun_elevation(seed):
+    """With the sun elevation given (as an image label gives it), degraded craters are no
+    longer hazards: at 30 and 60 deg recall stays >= 0.9 and precision >= 0.7 (0.82-0.94
+    measured), and the occupancy stays within 2x the truth cover (pit included; 0.8-1.3x
+    measured; without the elevation: 2.3-2.4x at 30 deg, precision 0.10-0.28)."""
+    try:
+        from sim.scene import SceneParams, generate_scene, render_orbital
+    except ImportError as exc:
+        pytest.skip(f"scene generator not available: {exc}")
+    scene = generate_scene(SceneParams(seed=seed, extent_m=512.0))
+    hz = [h for h in scene.hazards if h.kind != "pit"]
+    centres = np.array([[h.col, h.row] for h in hz])
+    diam_px = np.array([h.diameter_m for h in hz]) / scene.frame.mpp
+    cover = scene.hazard_mask.mean()
+    for elevation in (30.0, 60.0):
+        image = render_orbital(scene, sun_elevation_deg=elevation)
+        hm = detect_hazards(image, scene.frame.mpp, HazardParams(sun_elevation_deg=elevation))
+        s = evaluate_detection(hm.occupancy, centres, diam_px,
+                               recall_mask=diam_px * scene.frame.mpp >= 2.0)
+        print(f"\nscene seed {seed}, sun {elevation:.0f} deg given: {s}; occupancy "
+              f"{hm.occupancy.mean():.3f} (truth {cover:.3f})")
+        assert s.recall >= 0.9, (elevation, s)
+        assert s.precision >= 0.7, (elevation, s)
+        assert hm.occupancy.mean() <= 2.0 * cover, (elevation, hm.occupancy.mean(), cover)
