@@ -20,7 +20,7 @@ from planner.cspace import clearance_m, lander_cspace, rover_cspace
 from planner.errors import InputError
 from planner.frames import GridFrame
 from planner.goals import nearest_goals
-from planner.hazards import HazardMap, detect_hazards
+from planner.hazards import HazardMap, HazardParams, detect_hazards
 from planner.imageio import to_uint8
 from planner.objective import Objective, make_objective
 from planner.optimize.exhaustive import exhaustive
@@ -56,6 +56,7 @@ class Plan:
     costmap: np.ndarray
     timings_s: dict[str, float] = field(default_factory=dict)
     source: str = "array"
+    sun_elevation_deg: float | None = None
 
     @property
     def lz_rc(self) -> tuple[int, int]:
@@ -108,7 +109,7 @@ class Plan:
                 "site_m": "ENU metres: x east, y north, origin at the image centre",
                 "shape_rows_cols": [f.rows, f.cols], "mpp": f.mpp,
             },
-            "image": {"source": self.source},
+            "image": {"source": self.source, "sun_elevation_deg": self.sun_elevation_deg},
             "seed": self.seed,
             "config": self.config.to_dict(),
             "objective": {"name": self.objective.name,
@@ -168,11 +169,15 @@ def _stage(timings: dict[str, float], name: str, log: Callable[[str], None] | No
 def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = None, *,
                  pit_center_px: tuple[float, float] | None = None, seed: int = 0,
                  progress: bool = False, log: Callable[[str], None] | None = None,
-                 source: str = "array") -> Plan:
+                 source: str = "array", sun_elevation_deg: float | None = None) -> Plan:
     """Plan a landing zone, rover route and rim goal from an orbital image.
 
     ``image`` is 2-D uint8/uint16 (row 0 north), ``mpp`` metres per pixel, ``pit_center_px`` an
-    optional ``(col, row)`` hint. Raises ``InputError`` when no plan can be made, saying why.
+    optional ``(col, row)`` hint. ``sun_elevation_deg`` is the image's illumination (orbital
+    images carry it in their metadata, e.g. LROC's incidence angle): with it, hazard detection
+    keeps only features whose shading implies a steep wall, which removes the degraded
+    (traversable) craters that dominate false alarms. Raises ``InputError`` when no plan can be
+    made, saying why.
     """
     cfg = mission or MissionConfig()
     img = np.asarray(image)
@@ -188,7 +193,7 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
                          f"the {frame.cols} x {frame.rows} image; give (col,row) inside it")
 
     with _stage(t, "hazards", log):
-        hz = detect_hazards(img8, mpp)
+        hz = detect_hazards(img8, mpp, HazardParams(sun_elevation_deg=sun_elevation_deg))
     with _stage(t, "pit", log):
         pit = find_pit(img8, mpp, center_px=pit_center_px)
         occupancy = hz.occupancy | pit.mask
@@ -232,4 +237,4 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
         raise InputError("no reachable goal: no viable LZ has a collision-free route to the pit "
                          "rim; check the pit centre and the hazard map")
     return Plan(frame, cfg, seed, objective, result.best, result, pit, hz, cands, rim, lander_obs,
-                rover_obs, costmap, t, source)
+                rover_obs, costmap, t, source, sun_elevation_deg)

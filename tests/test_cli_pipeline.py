@@ -20,7 +20,7 @@ def chain(tmp_path_factory):
         "scene": cli(["scene", "--seed", "2", "--extent", "640", "--sun-elevation", "40",
                       "--out", str(scene)]),
         "plan": cli(["plan", str(scene / "image.png"), "--mpp", "1.0", "--config", str(cfg),
-                     "--out", str(plan)]),
+                     "--sun-elevation", "40", "--out", str(plan)]),
     }
     codes["simulate"] = cli(["simulate", str(plan / "plan.json"), "--scene", str(scene),
                              "--hidden-rocks", "1", "--out", str(sim)])

@@ -27,7 +27,8 @@ def default_site():
 @pytest.fixture(scope="module")
 def default_plan(default_site):
     scene, image = default_site
-    return plan_mission(image, scene.frame.mpp, MissionConfig(), seed=0)
+    # the image's sun elevation is metadata a real orbital image carries
+    return plan_mission(image, scene.frame.mpp, MissionConfig(), seed=0, sun_elevation_deg=30.0)
 
 
 def _dense(polyline_rc: np.ndarray, step: float = 0.1) -> np.ndarray:
@@ -62,7 +63,7 @@ def test_path_avoids_truth_hazards(default_site, default_plan):
 
 def test_plan_is_deterministic(default_site, default_plan):
     scene, image = default_site
-    again = plan_mission(image, scene.frame.mpp, MissionConfig(), seed=0)
+    again = plan_mission(image, scene.frame.mpp, MissionConfig(), seed=0, sun_elevation_deg=30.0)
     assert again.lz_rc == default_plan.lz_rc and again.goal_rc == default_plan.goal_rc
     np.testing.assert_array_equal(again.best.path_rc, default_plan.best.path_rc)
 
@@ -78,7 +79,8 @@ def test_field_le_exhaustive_le_sa_on_a_scene(small_site, objective):
     scene, image = small_site
     base = MissionConfig(requirement_m=300.0, objective=objective, length_margin_m=0.0,
                          band=BandConfig(inner_m=150.0, outer_m=450.0, candidates=1500))
-    res = {o: plan_mission(image, scene.frame.mpp, base.replace(optimizer=o), seed=1)
+    res = {o: plan_mission(image, scene.frame.mpp, base.replace(optimizer=o), seed=1,
+                           sun_elevation_deg=45.0)
            for o in ("field", "exhaustive", "sa")}
     e = {o: r.best.energy for o, r in res.items()}
     # exhaustive and SA search the same space (each start with its KNN goal): exact.
@@ -105,7 +107,7 @@ def test_plan_command_writes_outputs(small_site, tmp_path, capsys):
                    "candidates = 2000\n")
     out = tmp_path / "out"
     code, stdout, _ = _cli(["plan", str(img), "--mpp", "1.0", "--config", str(cfg),
-                            "--out", str(out)], capsys)
+                            "--sun-elevation", "45", "--out", str(out)], capsys)
     assert code == 0
     doc = json.loads((out / "plan.json").read_text())
     assert doc["schema_version"] == 1 and doc["lengths_m"]["polyline"] >= 300.0

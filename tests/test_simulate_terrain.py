@@ -26,7 +26,7 @@ def image_plan(tmp_path_factory):
     d = tmp_path_factory.mktemp("real")
     cv2.imwrite(str(d / "site.png"), image)
     cfg = MissionConfig(requirement_m=300.0, band=BandConfig(150.0, 450.0, 1500))
-    plan = plan_mission(image, 1.0, cfg, seed=1)
+    plan = plan_mission(image, 1.0, cfg, seed=1, sun_elevation_deg=45.0)
     prov = {"image": {"path": str(d / "site.png"), "mpp": 1.0, "mpp_from": "argument"}}
     write_plan(plan, image, prov, d)
     tifffile.imwrite(d / "dem.tif", scene.elevation_m, extratags=geotiff_tags(scene.frame))

@@ -40,7 +40,8 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    help="seed of the built-in scene when no image is given (default 0)")
     p.add_argument("--sun-elevation", type=float, metavar="DEG",
                    help="sun elevation in degrees: of the built-in scene's rendering (default "
-                   "30), or of a real image (used by photoclinometry in run/simulate)")
+                   "30), or of a real image (from its metadata; sharpens hazard detection and "
+                   "drives photoclinometry in run/simulate)")
     p.add_argument("--sun-azimuth", type=float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    "built-in scene (default 125) or of a real image")
@@ -106,7 +107,7 @@ def make_plan(args: argparse.Namespace) -> tuple[Plan, np.ndarray, dict[str, Any
     say(f"planning: optimizer {cfg.optimizer}, objective {cfg.objective}, "
         f"requirement {cfg.requirement_m:g} m")
     plan = plan_mission(image, mpp, cfg, pit_center_px=centre, seed=args.seed, progress=True,
-                        log=say, source=source)
+                        log=say, source=source, sun_elevation_deg=args.sun_elevation)
     plan.scene = scene  # kept in memory for `run` (the simulator's truth); never in plan.json
     return plan, image, provenance
 
@@ -147,7 +148,8 @@ def rebuild_plan(doc: dict[str, Any], image: np.ndarray) -> Plan | None:
     centre = prov.get("pit_center_px")
     plan = plan_mission(image, float(doc["frame"]["mpp"]), config_from_dict(doc["config"]),
                         pit_center_px=None if centre is None else tuple(centre),
-                        seed=int(doc["seed"]))
+                        seed=int(doc["seed"]),
+                        sun_elevation_deg=(doc.get("image") or {}).get("sun_elevation_deg"))
     if [float(v) for v in doc["lz"]["px"]] != [float(plan.lz_rc[1]), float(plan.lz_rc[0])]:
         return None
     return plan
