@@ -51,7 +51,7 @@ def plan_figures(image: np.ndarray, mpp: float, params: HazardParams) -> tuple[f
     """Viable LZ fraction and at-least plan length [m] of the full pipeline, its hazard stage
     run with ``params`` (NaN, NaN when no plan can be made)."""
     original = mission.detect_hazards
-    mission.detect_hazards = lambda im, m: original(im, m, params)
+    mission.detect_hazards = lambda im, m, _p=None: original(im, m, params)
     try:
         plan = mission.plan_mission(image, mpp, MissionConfig())
         return plan.candidates.viable_fraction, plan.length_m

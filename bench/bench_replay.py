@@ -39,7 +39,8 @@ def default_run(rrd: Path | None, record: bool = True, optimizer: str = "sa",
                            sun_azimuth_deg=SUN_AZIMUTH_DEG)
     t["scene"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    plan = plan_mission(image, scene.frame.mpp, MissionConfig(optimizer=optimizer), seed=seed)
+    plan = plan_mission(image, scene.frame.mpp, MissionConfig(optimizer=optimizer), seed=seed,
+                        sun_elevation_deg=SUN_ELEVATION_DEG)
     t["plan"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     result = Mission(inputs_from_plan(plan, scene), hidden_rocks=hidden_rocks, seed=seed).run()

@@ -452,7 +452,8 @@ def _body(params: dict[str, Any], opts: TaskOptions, st: dict[str, Any]) -> None
         t0 = time.perf_counter()
         cfg = config_from_dict({**params["mission"], "optimizer": params["optimizer"]})
         try:
-            plan = plan_mission(image, scene.frame.mpp, cfg, seed=params["planner_seed"])
+            plan = plan_mission(image, scene.frame.mpp, cfg, seed=params["planner_seed"],
+                                sun_elevation_deg=params["sun_elevation_deg"])
         except InputError as exc:
             if opts.cache_plans:
                 _PLAN_CACHE[pkey] = exc

@@ -11,6 +11,7 @@ from planner import imageio
 from planner.errors import InputError
 from planner.imageio import load_image, to_uint8
 
+
 def _geotiff(path, arr, mpp):
     tifffile.imwrite(path, arr, extratags=[
         (imageio.GEOTIFF_PIXEL_SCALE_TAG, "d", 3, (mpp, mpp, 0.0), True),
