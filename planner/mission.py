@@ -126,6 +126,8 @@ class Plan:
                     "center_m": [round(float(v), 3) for v in pit_m],
                     "equivalent_diameter_m": float(self.pit.equivalent_diameter_m),
                     "rim_goals": len(self.rim_goals_rc)},
+            # every goal site: a rover that finds its goal cut off retargets along the rim
+            "rim_goals": line(self.rim_goals_rc),
             "lengths_m": {"polyline": b.polyline_length_m, "grid": b.grid_length_m,
                           "cost": b.cost_m,
                           "straight": float(np.hypot(*np.subtract(b.start_rc, b.goal_rc))
