@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from planner.errors import InputError
 
 # Order is the order shown in --help.
-COMMANDS = ("run", "scene", "hazards", "plan", "simulate", "campaign")
+COMMANDS = ("run", "scene", "hazards", "plan", "simulate", "campaign", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:
