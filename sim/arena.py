@@ -190,9 +190,23 @@ def add_physics_options(spec: mujoco.MjSpec) -> None:
     spec.option.impratio = 10.0
 
 
-def add_terrain(spec: mujoco.MjSpec, terrain: TerrainPatch,
-                friction: float = REGOLITH_FRICTION) -> None:
-    """Add the patch as hfield ``terrain`` and geom ``terrain`` (group 0), site-exact."""
+@dataclass(frozen=True)
+class HfieldData:
+    """A patch in MuJoCo's hfield form: data normalised to [0, 1] (row 0 south), as the flat
+    list ``add_hfield`` takes, with its vertical scale and base (m). Made once per patch by
+    ``hfield_data`` and reused by every world built on it (``RockTiles``): converting
+    ~190k heights costs more than compiling the world."""
+
+    userdata: list[float]
+    nrow: int
+    ncol: int
+    zmin_m: float
+    zscale_m: float
+    base_m: float
+
+
+def hfield_data(terrain: TerrainPatch) -> HfieldData:
+    """The patch as a MuJoCo hfield (see ``HfieldData``)."""
     elev = terrain.elevation_m.astype(np.float64)
     h, w = elev.shape
     zmin = float(elev.min())
@@ -200,27 +214,36 @@ def add_terrain(spec: mujoco.MjSpec, terrain: TerrainPatch,
     # A flat patch still needs a positive vertical scale; its data is then all zeros.
     zscale = max(relief, 1e-3)
     data = np.flipud((elev - zmin) / zscale)  # hfield row 0 is south (-y)
-    base = max(1.0, 0.1 * relief)
+    return HfieldData(data.ravel().tolist(), h, w, zmin, zscale, max(1.0, 0.1 * relief))
+
+
+def add_terrain(spec: mujoco.MjSpec, terrain: TerrainPatch,
+                friction: float = REGOLITH_FRICTION, prepared: HfieldData | None = None) -> None:
+    """Add the patch as hfield ``terrain`` and geom ``terrain`` (group 0), site-exact.
+    ``prepared``: the patch's ``hfield_data``, if already made."""
+    hf = prepared or hfield_data(terrain)
     spec.add_hfield(name=TERRAIN_HFIELD,
-                    size=[(w - 1) * terrain.mpp / 2.0, (h - 1) * terrain.mpp / 2.0, zscale, base],
-                    nrow=h, ncol=w, userdata=data.ravel().tolist())
+                    size=[(hf.ncol - 1) * terrain.mpp / 2.0, (hf.nrow - 1) * terrain.mpp / 2.0,
+                          hf.zscale_m, hf.base_m],
+                    nrow=hf.nrow, ncol=hf.ncol, userdata=hf.userdata)
     spec.worldbody.add_geom(name=TERRAIN_GEOM, type=mujoco.mjtGeom.mjGEOM_HFIELD,
                             hfieldname=TERRAIN_HFIELD,
-                            pos=[terrain.center_xy_m[0], terrain.center_xy_m[1], zmin],
+                            pos=[terrain.center_xy_m[0], terrain.center_xy_m[1], hf.zmin_m],
                             group=GROUP_TERRAIN, friction=[friction, 0.005, 0.0001],
                             rgba=[0.55, 0.53, 0.5, 1.0])
 
 
 def add_rocks(spec: mujoco.MjSpec, terrain: TerrainPatch, rocks: Rocks,
-              friction: float = REGOLITH_FRICTION) -> list[str]:
+              friction: float = REGOLITH_FRICTION, ids: np.ndarray | None = None) -> list[str]:
     """Add each rock as a static half-buried ellipsoid ``rock_<i>`` in group 3; returns names.
-    Which rocks to include (e.g. only those above the rover's clearance, or in a corridor) is
-    the caller's filter."""
+    ``i`` is the rock's index in ``rocks``, or ``ids[i]`` when given (a subset of a larger
+    table keeps its rocks' names). Which rocks to include (e.g. only those above the rover's
+    clearance, or in a corridor) is the caller's filter."""
     ground = np.atleast_1d(terrain.terrain_height_m(rocks.x_m, rocks.y_m))
     names = []
     for i in range(len(rocks)):
         r = rocks.diameter_m[i] / 2.0
-        name = f"{ROCK_PREFIX}{i}"
+        name = f"{ROCK_PREFIX}{i if ids is None else int(ids[i])}"
         spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
                                 size=[r, r, rocks.height_m[i]],
                                 pos=[rocks.x_m[i], rocks.y_m[i], ground[i]],
@@ -238,6 +261,8 @@ class Arena:
     terrain: TerrainPatch
     rocks: Rocks | None = None
     friction: float = REGOLITH_FRICTION
+    rock_ids: np.ndarray | None = None  # names rock_<rock_ids[i]> (default: rock_<i>)
+    hfield: HfieldData | None = None  # the terrain's hfield_data, when shared between worlds
     rock_names: list[str] = field(default_factory=list, init=False)
 
     def build_spec(self) -> mujoco.MjSpec:
@@ -254,11 +279,12 @@ class Arena:
         # The default 10 m far plane would clip km-sized terrain in renders.
         spec.visual.map.znear = 0.001
         spec.stat.extent = float(max(self.terrain.elevation_m.shape) * self.terrain.mpp)
-        add_terrain(spec, self.terrain, self.friction)
+        add_terrain(spec, self.terrain, self.friction, self.hfield)
         spec.worldbody.add_light(pos=[0.0, 0.0, 100.0], dir=[0.3, 0.2, -1.0],
                                  type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
         self.rock_names = ([] if self.rocks is None or len(self.rocks) == 0
-                           else add_rocks(spec, self.terrain, self.rocks, self.friction))
+                           else add_rocks(spec, self.terrain, self.rocks, self.friction,
+                                          self.rock_ids))
 
 
 class HeightfieldView:

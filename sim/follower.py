@@ -105,6 +105,7 @@ class PurePursuit:
         turn = np.abs((np.diff(heading) + np.pi) % (2 * np.pi) - np.pi)
         # Arc positions of the sharp interior vertices (corners to capture).
         self._corners = self._s[1:-1][turn > math.radians(self.config.corner_deg)]
+        self._corner_list = self._corners.tolist()  # sorted (arc order), for bisect
         self._s_proj = 0.0
         self._corner_done = -1.0
         if x_m is not None and y_m is not None:
@@ -112,7 +113,7 @@ class PurePursuit:
 
     @property
     def length_m(self) -> float:
-        return float(self._s[-1])
+        return self._s_list[-1]
 
     @property
     def progress_m(self) -> float:
@@ -121,30 +122,37 @@ class PurePursuit:
 
     def point_at(self, s_m: float) -> np.ndarray:
         """Site point at arc length ``s_m`` along the polyline (clamped to its ends)."""
-        # Plain Python on lists: called every control step, and numpy's per-call overhead on
-        # a handful of numbers costs more than the arithmetic.
-        s = min(max(s_m, 0.0), self.length_m)
+        return np.array(self._point(s_m))
+
+    def _point(self, s_m: float) -> tuple[float, float]:
+        """``point_at`` as a float pair (the hot path: no array per call)."""
+        s = min(max(s_m, 0.0), self._s_list[-1])
         i = min(max(bisect.bisect_right(self._s_list, s) - 1, 0), len(self._seg_list) - 1)
         (ax, ay), (dx, dy), ln = self._path_list[i], self._seg_list[i], self._len_list[i]
         f = (s - self._s_list[i]) / ln if ln > 0 else 0.0
-        return np.array([ax + f * dx, ay + f * dy])
+        return ax + f * dx, ay + f * dy
 
     def _project(self, x: float, y: float, s_lo: float, s_hi: float) -> tuple[float, float]:
         """(arc length, distance) of the nearest polyline point to (x, y) among segments that
         overlap arc range [s_lo, s_hi]."""
-        i0 = max(int(np.searchsorted(self._s, s_lo, side="right")) - 1, 0)
-        i1 = min(int(np.searchsorted(self._s, s_hi, side="right")), len(self._seg))
-        a = self.path[i0:i1]
-        d = self._seg[i0:i1]
-        ll = np.maximum(self._seg_len[i0:i1] ** 2, 1e-18)
-        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / ll, 0.0, 1.0)
-        # Segments wholly behind s_lo are clamped so progress never runs backwards.
-        s = np.maximum(self._s[i0:i1] + t * self._seg_len[i0:i1], s_lo)
-        px = a[:, 0] + t * d[:, 0]
-        py = a[:, 1] + t * d[:, 1]
-        dist = np.hypot(px - x, py - y)
-        k = int(np.argmin(dist))
-        return float(s[k]), float(dist[k])
+        # Plain Python over the few segments in the window (usually 1-3): numpy's per-call
+        # overhead on such tiny slices cost ~30 us a control step, this ~2 us.
+        s_list, seg, path, lens = self._s_list, self._seg_list, self._path_list, self._len_list
+        i0 = min(max(bisect.bisect_right(s_list, s_lo) - 1, 0), len(seg) - 1)
+        i1 = min(bisect.bisect_right(s_list, s_hi), len(seg))
+        best_s, best_d2 = s_lo, math.inf
+        for i in range(i0, max(i1, i0 + 1)):
+            ax, ay = path[i]
+            dx, dy = seg[i]
+            ln = lens[i]
+            t = ((x - ax) * dx + (y - ay) * dy) / max(ln * ln, 1e-18)
+            t = min(max(t, 0.0), 1.0)
+            px, py = ax + t * dx - x, ay + t * dy - y
+            d2 = px * px + py * py
+            if d2 < best_d2:
+                # Segments wholly behind s_lo are clamped so progress never runs backwards.
+                best_d2, best_s = d2, max(s_list[i] + t * ln, s_lo)
+        return best_s, math.sqrt(best_d2)
 
     def command(self, x_m: float, y_m: float, yaw_rad: float,
                 speed_scale: float = 1.0) -> Command:
@@ -157,17 +165,18 @@ class PurePursuit:
         # Corner capture: aim at the first sharp vertex ahead until close to it. A vertex once
         # reached stays done: otherwise a rover turning in place at the capture radius (skid
         # steer shifts it a few cm) would flip between the vertex and the next leg.
-        ahead = self._corners[(self._corners > s - 1e-9) & (self._corners > self._corner_done)]
-        for c in ahead[:2]:
-            vx, vy = self.point_at(c)
+        corners = self._corner_list
+        k = bisect.bisect_right(corners, max(s - 1e-9, self._corner_done))
+        for c in corners[k:k + 2]:
+            vx, vy = self._point(c)
             if math.hypot(vx - x_m, vy - y_m) <= cfg.corner_capture_m:
                 self._corner_done = c  # reached it: pursue past it
                 continue
             s_target = min(s_target, c)
             break
-        tx, ty = self.point_at(s_target)
+        tx, ty = self._point(s_target)
         dist_t = math.hypot(tx - x_m, ty - y_m)
-        end_x, end_y = self.path[-1]
+        end_x, end_y = self._path_list[-1]
         to_end = math.hypot(end_x - x_m, end_y - y_m)
         if dist_t < 1e-6:
             return Command(0.0, 0.0, (tx, ty), cross, remaining, False)

@@ -111,7 +111,15 @@ class Rover:
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or ""
             is_rock[g] = name.startswith(ROCK_PREFIX)
         self.is_rock_geom = is_rock
+        self._rock_set = frozenset(np.flatnonzero(is_rock).tolist())
         self._held = False
+        # Hot-path views and index lists (the mission reads the state every control step:
+        # numpy views are made once, and small reads go through tolist()).
+        self._xpos = data.xpos[self.body_id]
+        self._xmat = data.xmat[self.body_id]
+        self._lin_vel = data.qvel[self._vadr:self._vadr + 3]
+        self._wheel_q = np.array([self._jnt_qadr[w] for w in WHEELS], dtype=np.intp)
+        self._wheel_a = np.array([self._act_adr[w] for w in WHEELS], dtype=np.intp)
 
     # ---- state -----------------------------------------------------------------------------
     def _sensor(self, name: str) -> np.ndarray:
@@ -125,10 +133,20 @@ class Rover:
 
     @property
     def pose(self) -> Pose:
-        p = self.data.xpos[self.body_id]
-        r = self.data.xmat[self.body_id].reshape(3, 3)
+        x, y, z = self._xpos.tolist()
+        r = self._xmat.tolist()
         # Heading of the body x axis projected on the ground plane.
-        return Pose(float(p[0]), float(p[1]), float(p[2]), math.atan2(r[1, 0], r[0, 0]))
+        return Pose(x, y, z, math.atan2(r[3], r[0]))
+
+    def state(self) -> tuple[float, float, float, float, float, float]:
+        """``(x, y, z, yaw, tilt, forward speed)`` in one read (m, rad, m/s): ``pose``,
+        ``tilt_rad`` and ``forward_speed_m_s`` together, for a loop that needs all of them
+        every control step (plain floats, no arrays made)."""
+        x, y, z = self._xpos.tolist()
+        r = self._xmat.tolist()
+        vx, vy, vz = self._lin_vel.tolist()
+        return (x, y, z, math.atan2(r[3], r[0]), math.acos(max(-1.0, min(1.0, r[8]))),
+                r[0] * vx + r[3] * vy + r[6] * vz)
 
     @property
     def velocity(self) -> np.ndarray:
@@ -153,7 +171,7 @@ class Rover:
     @property
     def tilt_rad(self) -> float:
         """Angle between body z and world z, rad."""
-        return float(math.acos(max(-1.0, min(1.0, self.data.xmat[self.body_id][8]))))
+        return math.acos(max(-1.0, min(1.0, float(self._xmat[8]))))
 
     @property
     def encoders(self) -> Encoders:
@@ -171,6 +189,11 @@ class Rover:
     def held(self) -> bool:
         """True while the brake is latched (after ``hold()``, until the next command)."""
         return self._held
+
+    @held.setter
+    def held(self, value: bool) -> None:
+        # Only for moving the state to another world (World.copy_state): hold() latches.
+        self._held = bool(value)
 
     # ---- commands --------------------------------------------------------------------------
     def set_wheel_speeds(self, left_rad_s: float, right_rad_s: float) -> None:
@@ -212,12 +235,24 @@ class Rover:
         wheel stalled against a rock does not store a long unwind. ``set_wheel_speeds`` and
         ``drive`` call it; 0.5 rad of lag already saturates the 10 N m torque limit, so it
         never limits normal driving."""
-        for w in WHEELS:
-            q = self.data.qpos[self._jnt_qadr[w]]
-            a = self._act_adr[w]
-            self.data.act[a] = min(max(self.data.act[a], q - max_lag_rad), q + max_lag_rad)
+        # One fancy-index read and write for the four wheels (called every control step).
+        q = self.data.qpos[self._wheel_q]
+        act = self.data.act
+        act[self._wheel_a] = np.minimum(np.maximum(act[self._wheel_a], q - max_lag_rad),
+                                        q + max_lag_rad)
 
     # ---- contacts --------------------------------------------------------------------------
+    def touching_rock(self) -> bool:
+        """True when any contact this step pairs a rover geom with a rock (penetrating or
+        within the contact margin; ``rock_contacts`` applies the penetration test). A cheap
+        first check for every control step: most steps have only the wheel-ground contacts."""
+        n = self.data.ncon
+        if n == 0:
+            return False
+        # A handful of contacts: a set lookup per geom beats numpy fancy indexing here.
+        rock = self._rock_set
+        return any(a in rock or b in rock for a, b in self.data.contact.geom[:n].tolist())
+
     def rock_contacts(self) -> list[int]:
         """Geom ids of the rocks touched (penetrating contact) by any rover geom this step,
         sorted, unique. Names: ``mujoco.mj_id2name(model, mjOBJ_GEOM, id)`` = ``rock_<i>``."""

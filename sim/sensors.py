@@ -88,6 +88,45 @@ def _march(origin: np.ndarray, dirs: np.ndarray, elev: np.ndarray, x0: float, y0
     return out
 
 
+@numba.njit(cache=True)
+def _resolve(origin: np.ndarray, dirs: np.ndarray, raw_dist: np.ndarray, raw_gid: np.ndarray,
+             d_ground: np.ndarray, terrain_gid: int, range_m: float, elev: np.ndarray,
+             x0: float, y0: float, mpp: float, rock_flag: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per ray, the nearer of the MuJoCo cast (``raw_dist``/``raw_gid`` as ``mj_multiRay``
+    left them: -1 = no hit; beyond ``range_m`` = no hit) and the ground march ``d_ground``
+    (inf = none; the terrain geom id is ``terrain_gid``). Returns distance (inf: no hit),
+    geom id (-1), hit point (NaN), height of the hit above the ground under it (NaN) and
+    whether the hit geom is a rock (``rock_flag[geom]``). One compiled pass: the numpy
+    version of this bookkeeping cost more than the two casts together."""
+    n = dirs.shape[0]
+    dist = np.full(n, np.inf)
+    gid = np.full(n, -1, dtype=np.int32)
+    pts = np.full((n, 3), np.nan)
+    above = np.full(n, np.nan)
+    is_rock = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        dr = raw_dist[i] if raw_gid[i] >= 0 and raw_dist[i] <= range_m else np.inf
+        dg = d_ground[i]
+        if dr < dg:
+            d, g = dr, raw_gid[i]
+        elif np.isfinite(dg):
+            d, g = dg, terrain_gid
+        else:
+            continue
+        if not np.isfinite(d):
+            continue
+        dist[i] = d
+        gid[i] = g
+        px = origin[0] + d * dirs[i, 0]
+        py = origin[1] + d * dirs[i, 1]
+        pz = origin[2] + d * dirs[i, 2]
+        pts[i, 0], pts[i, 1], pts[i, 2] = px, py, pz
+        above[i] = pz - _height(elev, x0, y0, mpp, px, py)
+        is_rock[i] = rock_flag[g]
+    return dist, gid, pts, above, is_rock
+
+
 @dataclass(frozen=True)
 class HazardSensorConfig:
     """Ray pattern. ``n_rays`` azimuths across ``fov_deg``, times ``n_rows`` elevations spread
@@ -182,23 +221,14 @@ class HazardSensor:
         h, w = self._elev.shape
         self._x0 = hf.center_xy_m[0] - (w - 1) / 2 * hf.mpp   # site x of column 0
         self._y0 = hf.center_xy_m[1] + (h - 1) / 2 * hf.mpp   # site y of row 0 (north)
+        self._rock_flag = np.ascontiguousarray(rover.is_rock_geom, dtype=np.bool_)
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Sensor origin (site metres) and world ray directions ``(N, 3)`` now."""
         body = self.rover.body_id
         r = self.data.xmat[body].reshape(3, 3)
         origin = self.data.xpos[body] + r @ self.mount_body_m
-        return origin, self._dirs_body @ r.T
-
-    def _cast(self, origin: np.ndarray, dirs: np.ndarray, group: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
-        n = len(dirs)
-        mujoco.mj_multiRay(self.model, self.data, origin, np.ascontiguousarray(dirs).ravel(),
-                           group, 1, self.rover.body_id, self._geomid, self._dist, None, n,
-                           self.config.range_m)
-        dist = np.where(self._geomid >= 0, self._dist, np.inf)
-        dist[dist > self.config.range_m] = np.inf
-        return dist, self._geomid.copy()
+        return origin, np.ascontiguousarray(self._dirs_body @ r.T)
 
     def _march_ground(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Distance along each ray to where it first passes below the heightfield (inf if
@@ -212,28 +242,22 @@ class HazardSensor:
         """Cast the ray pattern from the current state (call after ``mj_step``/``forward``).
         ``ground``: ``"grid"`` (default, line of sight on the heightfield data) or
         ``"mujoco"`` (mj_multiRay against the heightfield too; slow for flat rays)."""
-        origin, dirs = self.pose()
-        terrain_gid = self.hfield.geom_id
-        if ground == "grid":
-            d_rock, g_rock = self._cast(origin, dirs, self._rock_group)
-            d_ground = self._march_ground(origin, dirs)
-            use_rock = d_rock < d_ground
-            dist = np.where(use_rock, d_rock, d_ground)
-            gid = np.where(use_rock, g_rock, np.where(np.isfinite(d_ground), terrain_gid, -1))
-        elif ground == "mujoco":
-            dist, gid = self._cast(origin, dirs, self._all_group)
-        else:
+        if ground not in ("grid", "mujoco"):
             raise InputError(f"ground: expected 'grid' or 'mujoco', got {ground!r}")
-        gid = np.where(np.isfinite(dist), gid, -1).astype(np.int32)
-        hit = gid >= 0
-        pts = np.full((len(dirs), 3), np.nan)
-        pts[hit] = origin[None, :] + dist[hit, None] * dirs[hit]
-        above = np.full(len(dirs), np.nan)
-        above[hit] = pts[hit, 2] - self.hfield.height_m(pts[hit, 0], pts[hit, 1])
-        is_rock = np.zeros(len(dirs), dtype=bool)
-        is_rock[hit] = self.rover.is_rock_geom[gid[hit]]
+        origin, dirs = self.pose()
+        n = len(dirs)
+        group = self._rock_group if ground == "grid" else self._all_group
+        mujoco.mj_multiRay(self.model, self.data, origin, dirs.ravel(), group, 1,
+                           self.rover.body_id, self._geomid, self._dist, None, n,
+                           self.config.range_m)
+        d_ground = (self._march_ground(origin, dirs) if ground == "grid"
+                    else np.full(n, np.inf))
+        dist, gid, pts, above, is_rock = _resolve(
+            origin, dirs, self._dist, self._geomid, d_ground, self.hfield.geom_id,
+            float(self.config.range_m), self._elev, self._x0, self._y0, self.hfield.mpp,
+            self._rock_flag)
         return HazardScan(origin_m=origin, directions=dirs, dist_m=dist, points_m=pts,
-                          geom_id=gid, is_rock=is_rock, is_ground=gid == terrain_gid,
+                          geom_id=gid, is_rock=is_rock, is_ground=gid == self.hfield.geom_id,
                           height_above_ground_m=above)
 
     def obstacle_points(self, threshold_m: float = 0.1) -> np.ndarray:

@@ -6,17 +6,22 @@ Setup (``Mission.__init__``):
   ``crop_margin_m``) at the scene's cell size (decimated if finer than the wheel radius) and
   build the arena from it (lunar gravity, 5 ms: ``sim.arena``);
 - rocks: every truth rock in the crop taller than the rover's ground clearance becomes a geom,
-  kept within ``corridor_m / 2`` of the planned route (a thousand rock geoms halve the step
-  rate, bench/bench_physics.py), plus ``hidden_rocks`` rocks put on the route on purpose
-  (seeded; spread out along it, at least ``hidden_min_end_m`` from LZ and goal). Rocks under the
-  rover at the LZ are left out (the lander's site); they are counted in the report;
+  kept within ``corridor_m / 2`` of the planned route, plus ``hidden_rocks`` rocks put on the
+  route on purpose (seeded; spread out along it, at least ``hidden_min_end_m`` from LZ and
+  goal). Rocks under the rover at the LZ are left out (the lander's site); they are counted in
+  the report. MuJoCo pays for each geom on every step, so the rocks are split over tile worlds
+  (``sim.world.RockTiles``, ``tile_m``): each holds the terrain and the rocks within sensor
+  range of its tile, and the rover's state moves between them as it drives (same physics and
+  scans as one world with every rock; ``tile_m = 0`` builds that one world instead). The report
+  says whether the corridor held everything the rover could touch or see along its track;
 - a rock is *hidden* when its centre cell is free in the planner's rover map (orbit missed it);
 - the rover at the LZ, facing the first segment, settled on its wheels.
 
-Loop (``Mission.run``): physics 5 ms, control every ``control_every`` steps (20 Hz), hazard
-scan every ``sensor_every`` control steps (5 Hz). Each scan's obstacle points go into the rover
-map (``sim.perception``); a blocked cell on the route ahead triggers a D* Lite replan; the
-pure-pursuit follower (``sim.follower``) drives the current route. Stops on the first of: goal
+Loop (``Mission.run``): physics 5 ms, control every ``control_every`` steps (20 Hz), a hazard
+scan each ``scan_every_m`` of travel or ``scan_every_deg`` of turn (0.25 m, 5 deg: about 2 Hz at
+full speed; at most ``sensor_every`` control steps apart). Each scan's obstacle points go into
+the rover map (``sim.perception``); a blocked cell on the route ahead triggers a D* Lite replan;
+the pure-pursuit follower (``sim.follower``) drives the current route. Stops on the first of: goal
 within ``goal_tolerance_m``, a rover-rock contact (collision), tilt over ``tip_deg``, no 1 m of
 progress in ``stuck_s`` (or no route left: stuck), ``time_factor`` times the nominal drive time,
 Ctrl-C (interrupted; the report is still made). Contacts are checked at the control rate.
@@ -50,9 +55,15 @@ from sim.report import (
 )
 from sim.rover import Rover
 from sim.sensors import HazardSensorConfig
-from sim.world import World
+from sim.world import RockTiles, World
 
 SCENE_TERRAIN = "scene truth elevation"
+_NO_CELLS = np.zeros((0, 2), np.int64)
+_NO_POINTS = np.zeros((0, 3))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -60,8 +71,14 @@ class SimConfig:
     """Loop rates, stop rules and setup sizes. Times s, distances m, angles deg."""
 
     control_every: int = 10  # physics steps per control step (5 ms each: 20 Hz)
-    sensor_every: int = 4  # control steps per hazard scan (5 Hz)
-    ray_log_every: int = 5  # scans per logged ray set (1 Hz)
+    # Hazard scans: one each scan_every_m of travel or scan_every_deg of turn, and at least
+    # every sensor_every control steps. 0.25 m is under the 0.36 m width of the smallest rock
+    # that matters (taller than the clearance), so the ground footprint of each ray row never
+    # steps over one between scans; the 60 deg fan's rays are 2 deg apart.
+    sensor_every: int = 20  # at most 1 s between scans (also when standing still)
+    scan_every_m: float = 0.25
+    scan_every_deg: float = 5.0
+    ray_log_every: int = 2  # scans per logged ray set (~1 Hz at full speed)
     goal_tolerance_m: float = 1.5
     goal_slack_m: float = 3.0  # a rock found on the goal moves it to a free cell this near
     stuck_s: float = 30.0
@@ -70,7 +87,14 @@ class SimConfig:
     time_factor: float = 3.0
     time_extra_s: float = 60.0
     crop_margin_m: float = 50.0
-    corridor_m: float = 30.0
+    # Rocks kept within corridor_m / 2 of the plan. Tiled worlds (tile_m) make a wide corridor
+    # cheap: detours in the default traverse took the rover 11.5 m off the plan, and its
+    # sensor sees 8 m further.
+    corridor_m: float = 100.0
+    # Rock tile side (sim.world.RockTiles; 0: one world holding every rock). 25 m tiles hold
+    # <= 83 rock geoms in the default traverse (50 m: 175) and cost ~6 ms each to compile.
+    tile_m: float = 25.0
+    tile_hysteresis_m: float = 2.0
     hidden_d_m: tuple[float, float] = (0.6, 1.2)
     hidden_min_end_m: float = 20.0
     obstacle_height_m: float = 0.10
@@ -85,8 +109,10 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         if not (self.control_every >= 1 and self.sensor_every >= 1 and self.ray_log_every >= 1
+                and self.scan_every_m >= 0 and self.scan_every_deg >= 0
                 and self.goal_tolerance_m > 0 and self.stuck_s > 0 and 0 < self.tip_deg < 180
                 and self.time_factor > 0 and self.crop_margin_m >= 0 and self.corridor_m > 0
+                and self.tile_m >= 0 and self.tile_hysteresis_m >= 0
                 and 0 < self.hidden_d_m[0] <= self.hidden_d_m[1]):
             raise InputError(f"simulation config: out of range values in {self}")
 
@@ -331,17 +357,42 @@ class Mission:
                                      goal_slack_m=cfg.goal_slack_m, keep_near_xy_m=route,
                                      keep_near_cost=cfg.keep_near_cost)
 
-        # The world.
-        self.world = World(Arena(self.terrain, rocks if len(rocks) else None))
-        m = self.world.model
-        self._geom_to_rock = np.full(m.ngeom, -1, dtype=np.int64)
-        for i, name in enumerate(self.world.arena.rock_names):
-            self._geom_to_rock[m.geom(name).id] = i
+        # The world: one per rock tile (sim.world.RockTiles), or one holding every rock.
+        # Reach: what a ray from the sensor (on the chassis, within its half-diagonal of the
+        # centre) or a rover geom can touch.
+        reach = cfg.sensor.range_m + geo["half_diagonal_m"] + 0.5
+        self.tiles = (RockTiles(self.terrain, rocks, cfg.tile_m, reach, cfg.tile_hysteresis_m)
+                      if cfg.tile_m > 0 else None)
+        self._single: tuple[World, np.ndarray] | None = None
+        if self.tiles is None:
+            w = World(Arena(self.terrain, rocks if len(rocks) else None))
+            to_rock = np.full(w.model.ngeom, -1, dtype=np.int64)
+            for i, name in enumerate(w.arena.rock_names):
+                to_rock[w.model.geom(name).id] = i
+            self._single = (w, to_rock)
+        self.tile_key = self.tiles.key_at(float(lz[0]), float(lz[1])) if self.tiles else None
+        self.tile_switches = 0
+        self.world = self._world(self.tile_key)
         seg = route[1] - route[0]
         yaw0 = math.atan2(seg[1], seg[0])
         self.world.place_rover(float(lz[0]), float(lz[1]), yaw0, settle_s=cfg.settle_s)
         self.sensor = self.world.hazard_sensor(cfg.sensor)
         self.setup_wall_s = time.perf_counter() - t0
+
+    def _world(self, key: Any) -> World:
+        return self.tiles.world(key) if self.tiles is not None else self._single[0]
+
+    def _geom_rock(self, key: Any) -> np.ndarray:
+        return self.tiles.geom_to_rock(key) if self.tiles is not None else self._single[1]
+
+    def _switch_tile(self, x_m: float, y_m: float) -> None:
+        """Move the rover's state into the world of the tile under (x, y)."""
+        key = self.tiles.key_at(x_m, y_m)
+        new = self._world(key)
+        new.copy_state(self.world)
+        self.world, self.tile_key = new, key
+        self.sensor = new.hazard_sensor(self.cfg.sensor)
+        self.tile_switches += 1
 
     # ---- the loop --------------------------------------------------------------------------
     def nominal_drive_s(self) -> float:
@@ -352,6 +403,11 @@ class Mission:
         cfg = self.cfg
         w = self.world
         rv = w.rover
+        tiles = self.tiles
+        geom_rock = self._geom_rock(self.tile_key)
+        # The current tile grown by the hysteresis (inf: one world).
+        tb = (tiles.bounds_m(self.tile_key, tiles.hysteresis_m) if tiles is not None
+              else (-math.inf, math.inf, -math.inf, math.inf))
         per = self.perception
         rocks = self.rocks
         goal = self.route0[-1]
@@ -366,19 +422,28 @@ class Mission:
         n_rocks = len(rocks)
         first_det = np.full(n_rocks, np.nan)
         first_met = np.full(n_rocks, np.nan)
-        min_dist = np.full(n_rocks, np.inf)
         radius = rocks.diameter_m / 2.0
         t_limit = cfg.time_factor * self.nominal_drive_s() + cfg.time_extra_s
         rng_m = cfg.sensor.range_m
         planned = float(self.inputs.planned_length_m)
 
-        p = rv.pose
-        last = (p.x, p.y, p.z)
-        anchor_xy, anchor_t = (p.x, p.y), w.time_s
+        x, y, z, yaw, _, _ = rv.state()
+        last = (x, y, z)
+        anchor_xy, anchor_t = (x, y), w.time_s
         odo = 0.0
         max_tilt = 0.0
         verdict, reason = "", ""
         n_ctrl = n_scan = 0
+        # Scans are due on distance or heading change since the last one (or after
+        # sensor_every control steps at most): the world is static, so a scan from the same
+        # pose sees nothing new. First scan at once.
+        scan_xy, scan_yaw, scan_ctrl = (math.inf, math.inf), yaw, -cfg.sensor_every
+        # 0 switches a trigger off.
+        scan_m = cfg.scan_every_m if cfg.scan_every_m > 0 else math.inf
+        scan_turn_rad = math.radians(cfg.scan_every_deg) if cfg.scan_every_deg > 0 else math.inf
+        tip_rad = math.radians(cfg.tip_deg)
+        data, model = w.data, w.model
+        n_phys = cfg.control_every
         next_report = 0.1
         cmd_v = cmd_w = 0.0
         cross = 0.0
@@ -392,26 +457,31 @@ class Mission:
 
         try:
             while True:
-                p = rv.pose
-                odo += math.dist((p.x, p.y, p.z), last)
-                last = (p.x, p.y, p.z)
-                tilt = rv.tilt_rad
+                # One read of the state as floats (rover.state): this block runs at 20 Hz.
+                x, y, z, yaw, tilt, speed = rv.state()
+                if not (tb[0] <= x <= tb[1] and tb[2] <= y <= tb[3]):
+                    self._switch_tile(x, y)
+                    w, rv = self.world, self.world.rover
+                    data, model = w.data, w.model
+                    geom_rock = self._geom_rock(self.tile_key)
+                    tb = tiles.bounds_m(self.tile_key, tiles.hysteresis_m)
+                odo += math.dist((x, y, z), last)
+                last = (x, y, z)
                 max_tilt = max(max_tilt, tilt)
-                t = w.time_s
-                dgoal = math.hypot(goal[0] - p.x, goal[1] - p.y)
-                steps.append(t, p.x, p.y, p.z, p.yaw, rv.forward_speed_m_s, tilt, odo, dgoal,
-                             cmd_v, cmd_w, cross)
+                t = data.time
+                dgoal = math.hypot(goal[0] - x, goal[1] - y)
+                steps.append(t, x, y, z, yaw, speed, tilt, odo, dgoal, cmd_v, cmd_w, cross)
 
                 # ---- stop rules ----
-                hits = rv.rock_contacts()
+                hits = rv.rock_contacts() if rv.touching_rock() else None
                 if hits:
                     for g in hits:
-                        i = int(self._geom_to_rock[g])
+                        i = int(geom_rock[g])
                         collisions.append(Collision(
                             t, i, float(rocks.x_m[i]), float(rocks.y_m[i]),
                             float(rocks.diameter_m[i]), float(rocks.height_m[i]),
                             bool(self.rock_hidden[i]), bool(np.isfinite(first_det[i])),
-                            [p.x, p.y]))
+                            [x, y]))
                     c = collisions[0]
                     verdict = "collision"
                     reason = (f"rover touched rock {c.rock} (D {c.diameter_m:.2f} m, "
@@ -426,16 +496,16 @@ class Mission:
                         reason += (f" (goal moved {math.dist(goal, self.route0[-1]):.1f} m off a "
                                    f"rock found on it)")
                     break
-                if tilt > math.radians(cfg.tip_deg):
+                if tilt > tip_rad:
                     verdict = "tipped_over"
-                    reason = f"tilt {math.degrees(tilt):.0f} deg at ({p.x:.1f}, {p.y:.1f}) m"
+                    reason = f"tilt {math.degrees(tilt):.0f} deg at ({x:.1f}, {y:.1f}) m"
                     break
-                if math.hypot(p.x - anchor_xy[0], p.y - anchor_xy[1]) > cfg.stuck_move_m:
-                    anchor_xy, anchor_t = (p.x, p.y), t
+                if math.hypot(x - anchor_xy[0], y - anchor_xy[1]) > cfg.stuck_move_m:
+                    anchor_xy, anchor_t = (x, y), t
                 elif t - anchor_t > cfg.stuck_s:
                     verdict = "stuck"
                     reason = (f"moved less than {cfg.stuck_move_m:g} m in {cfg.stuck_s:g} s at "
-                              f"({p.x:.1f}, {p.y:.1f}) m")
+                              f"({x:.1f}, {y:.1f}) m")
                     break
                 if t - t_sim0 > t_limit:
                     verdict = "time_limit"
@@ -449,10 +519,14 @@ class Mission:
 
                 # ---- sensing and replanning ----
                 replan_why = ""
-                conflict = np.zeros((0, 2), np.int64)
-                pts = np.zeros((0, 3))
-                scanned = cfg.sensing and n_ctrl % cfg.sensor_every == 0
+                conflict = _NO_CELLS
+                pts = _NO_POINTS
+                scanned = cfg.sensing and (
+                    n_ctrl - scan_ctrl >= cfg.sensor_every
+                    or math.hypot(x - scan_xy[0], y - scan_xy[1]) >= scan_m
+                    or abs(_wrap(yaw - scan_yaw)) >= scan_turn_rad)
                 if scanned:
+                    scan_xy, scan_yaw, scan_ctrl = (x, y), yaw, n_ctrl
                     scan = self.sensor.scan()
                     n_scan += 1
                     above = scan.hit & (scan.height_above_ground_m > cfg.obstacle_height_m)
@@ -461,18 +535,17 @@ class Mission:
                     if n_scan % cfg.ray_log_every == 1 or cfg.ray_log_every == 1:
                         rays.add(t, scan.origin_m, scan.points_m)
                     if n_rocks:
-                        d = np.hypot(rocks.x_m - p.x, rocks.y_m - p.y) - radius
-                        np.minimum(min_dist, d, out=min_dist)
+                        d = np.hypot(rocks.x_m - x, rocks.y_m - y) - radius
                         met = np.isnan(first_met) & (d <= rng_m)
                         first_met[met] = t
                         gids = scan.geom_id[above & scan.is_rock]
-                        for i in np.unique(self._geom_to_rock[gids]):
+                        for i in np.unique(geom_rock[gids]):
                             if i >= 0 and np.isnan(first_det[i]):
                                 first_det[i] = t
                                 detections.append(Detection(
                                     t, int(i), float(rocks.x_m[i]), float(rocks.y_m[i]),
                                     float(rocks.diameter_m[i]), float(rocks.height_m[i]),
-                                    float(max(d[i], 0.0)), [p.x, p.y],
+                                    float(max(d[i], 0.0)), [x, y],
                                     bool(self.rock_hidden[i]), bool(self.rock_placed[i]),
                                     bool(self.rock_on_route[i])))
                     conflict = per.route_conflict(follower.progress_m)
@@ -482,20 +555,20 @@ class Mission:
                     replan_why = "off_route"
                 if replan_why:
                     old_rem = follower.length_m - follower.progress_m
-                    res = per.replan((p.x, p.y))
+                    res = per.replan((x, y))
                     cxy = per.grid.rc_to_xy(conflict[:8]) if len(conflict) else np.zeros((0, 2))
                     replans.append(Replan(
-                        t, p.x, p.y, replan_why, conflict[:8].tolist(),
+                        t, x, y, replan_why, conflict[:8].tolist(),
                         np.round(cxy, 2).tolist(), np.round(pts[:16, :2], 2).tolist(),
                         old_rem, polyline_length_m(res.polyline_xy_m) if res.ok else math.inf,
                         res.expanded, res.cost_m, list(res.start_rc), res.escaped, res.ok))
                     if not res.ok:
                         verdict = "stuck"
-                        reason = (f"no collision-free route to the goal from ({p.x:.1f}, "
-                                  f"{p.y:.1f}) m on the rover's map")
+                        reason = (f"no collision-free route to the goal from ({x:.1f}, "
+                                  f"{y:.1f}) m on the rover's map")
                         break
                     goal = per.goal_point_m
-                    follower.set_path(res.polyline_xy_m, p.x, p.y)
+                    follower.set_path(res.polyline_xy_m, x, y)
                     per.set_route(res.polyline_xy_m)
                     routes.append(Route(t, res.polyline_xy_m, follower.length_m, "replan"))
 
@@ -503,12 +576,11 @@ class Mission:
                 if scanned:
                     # Near-obstacle slow-down, refreshed at the sensor rate (cheap enough there).
                     scale = (cfg.near_obstacle_scale
-                             if per.near_detection((p.x, p.y), cfg.near_obstacle_m) else 1.0)
-                cmd = follower.command(p.x, p.y, p.yaw, scale)
+                             if per.near_detection((x, y), cfg.near_obstacle_m) else 1.0)
+                cmd = follower.command(x, y, yaw, scale)
                 cmd_v, cmd_w, cross = cmd.v_m_s, cmd.omega_rad_s, cmd.cross_track_m
-                rv.drive(cmd_v, cmd_w)
-                rv.release_windup()
-                w.step(cfg.control_every)
+                rv.drive(cmd_v, cmd_w)  # also bounds the wheel servos' windup
+                mujoco.mj_step(model, data, nstep=n_phys)
                 n_ctrl += 1
         except KeyboardInterrupt:
             verdict = "interrupted"
@@ -519,6 +591,12 @@ class Mission:
         p = rv.pose
         dgoal = math.hypot(goal[0] - p.x, goal[1] - p.y)
 
+        # Rocks are geoms only within corridor_m / 2 of the plan: say whether everything the
+        # rover could touch or see along its track lay inside that corridor.
+        reach = cfg.sensor.range_m + self.geometry["half_diagonal_m"] + 0.5
+        track = np.stack([steps.x_m[::20], steps.y_m[::20]], axis=1)
+        covered = bool(len(track) == 0 or corridor_mask(
+            track[:, 0], track[:, 1], self.route0, max(cfg.corridor_m - 2.0 * reach, 0.0)).all())
         hidden = self.rock_hidden
         reached = verdict == "goal_reached"
         touched = np.zeros(n_rocks, bool)
@@ -569,8 +647,13 @@ class Mission:
                 "hfield_shape": list(self.terrain.elevation_m.shape),
                 "hfield_mpp": self.terrain.mpp,
                 "rock_geoms": n_rocks,
+                "tile_m": cfg.tile_m,
+                "tile_worlds": tiles.built if tiles is not None else 1,
+                "tile_switches": self.tile_switches,
+                "rock_geoms_per_world_max": tiles.most_rocks if tiles is not None else n_rocks,
                 "truth_rocks_above_clearance_in_crop": self.truth_rocks_in_crop,
                 "corridor_m": cfg.corridor_m,
+                "corridor_covers_track": covered,
                 "rocks_cleared_at_lz": self.rocks_cleared_at_lz,
                 "rover_clearance_m": g["clearance_m"],
                 "inflate_m": self.inflate_m,

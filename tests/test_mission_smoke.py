@@ -83,6 +83,29 @@ def test_reaches_the_goal_without_contact(run, site):
     assert math.dist(route[0], route[-1]) < rep.odometer_m < 1.15 * rep.planned_length_m
     assert rep.odometer_m == pytest.approx(res.steps.odometer_m[-1])
     assert rep.verdict in VERDICTS and rep.sim_time_s > rep.planned_length_m / 0.5
+    # Scans come every 0.25 m of travel (or 5 deg of turn), not on a clock.
+    assert rep.odometer_m / 0.3 < rep.scans < rep.odometer_m / 0.2
+    # The route crosses rock tiles: the state moved between tile worlds, and every rock the
+    # rover could touch or see along its track was in the corridor of rock geoms.
+    assert rep.arena["tile_switches"] >= 2 and rep.arena["tile_worlds"] >= 3
+    assert rep.arena["rock_geoms_per_world_max"] < rep.arena["rock_geoms"]
+    assert rep.arena["corridor_covers_track"]
+
+
+def test_tile_worlds_drive_like_one_world_with_every_rock(run, site):
+    """The same mission with every rock in one world: moving the state between tile worlds
+    changes nothing that matters (same verdict, track, replans and detections)."""
+    _, res = run
+    one = Mission(site, hidden_rocks=2, seed=1, config=SimConfig(tile_m=0)).run()
+    a, b = res.report, one.report
+    assert b.arena["tile_worlds"] == 1 and b.arena["tile_switches"] == 0
+    assert a.verdict == b.verdict and len(a.replans) == len(b.replans) and a.scans == b.scans
+    assert [d.rock for d in a.detections] == [d.rock for d in b.detections]
+    assert a.odometer_m == pytest.approx(b.odometer_m, abs=0.01)
+    n = min(len(res.steps), len(one.steps))
+    assert abs(len(res.steps) - len(one.steps)) <= 2
+    assert np.abs(res.steps.x_m[:n] - one.steps.x_m[:n]).max() < 0.01
+    assert np.abs(res.steps.y_m[:n] - one.steps.y_m[:n]).max() < 0.01
 
 
 def test_track_follows_the_waypoints(run, site):

@@ -22,7 +22,7 @@ from sim.arena import (
     corridor_mask,
 )
 from sim.rover import WHEELS
-from sim.world import World
+from sim.world import RockTiles, World
 
 
 def _ray_down(world: World, x: float, y: float, group: int) -> tuple[float, int]:
@@ -181,3 +181,99 @@ def test_bad_inputs_raise_input_error():
         Rocks([0.0], [0.0], [-1.0], [0.5])
     with pytest.raises(InputError):
         corridor_mask(np.zeros(3), np.zeros(3), np.zeros((3, 3)), 1.0)
+
+
+def _tiles_site():
+    """Flat 81 x 41 m; rock 0 on the rover's line (y = -3 m) at x = 12 m, two others off it."""
+    patch = TerrainPatch(np.zeros((41, 81), np.float32), 1.0)
+    rocks = Rocks(x_m=[12.0, -35.0, 5.0], y_m=[-3.0, 15.0, 6.0], diameter_m=[0.8, 0.6, 0.5],
+                  height_m=[0.4, 0.3, 0.25])
+    return patch, rocks
+
+
+def test_rock_tiles_hold_the_rocks_within_reach_under_their_global_names():
+    patch, rocks = _tiles_site()
+    tiles = RockTiles(patch, rocks, tile_m=20.0, reach_m=9.0, hysteresis_m=2.0)
+    assert tiles.key_at(-0.1, -0.1) == (-1, -1) and tiles.key_at(12.0, 0.0) == (0, 0)
+    # Tile (-1, -1) spans x -20..0, y -20..0: rock 0 is 12 m east of its edge (beyond
+    # 9 + 2 m + its 0.4 m radius), rock 2 is 5 m east and 6 m north (7.8 m to the corner).
+    assert tiles.rock_ids((-1, -1)).tolist() == [2]
+    assert tiles.rock_ids((0, -1)).tolist() == [0, 2]
+    w = tiles.world((0, -1))
+    assert w.arena.rock_names == ["rock_0", "rock_2"]
+    g2r = tiles.geom_to_rock((0, -1))
+    assert g2r[w.model.geom("rock_2").id] == 2 and g2r[w.model.geom("terrain").id] == -1
+    assert tiles.world((0, -1)) is w and tiles.built == 1 and tiles.most_rocks == 2
+    assert not tiles.needs_switch((-1, -1), 1.5, -1.0) and tiles.needs_switch((-1, -1), 2.5, -1.0)
+    # Only the `keep` most recently used worlds stay compiled.
+    small = RockTiles(patch, rocks, tile_m=20.0, reach_m=9.0, keep=2)
+    a, b = small.world((0, 0)), small.world((1, 0))
+    assert small.world((0, 0)) is a  # (0, 0) is now the most recent: (1, 0) goes next
+    small.world((2, 0))
+    assert small.world((0, 0)) is a and small.built == 3
+    assert small.world((1, 0)) is not b and small.built == 4
+    with pytest.raises(InputError):
+        RockTiles(patch, rocks, tile_m=0.0, reach_m=9.0)
+
+
+def _drive_east(step_world, n_blocks: int) -> tuple[np.ndarray, list[int]]:
+    """Drive east at 0.5 m/s in blocks of 10 steps; ``step_world()`` returns the world to
+    step next. Returns the final qpos and the rock indices touched (first contact)."""
+    touched: list[int] = []
+    w = step_world()
+    for _ in range(n_blocks):
+        w = step_world()
+        w.step(10)
+        if not touched and w.rover.touching_rock():
+            touched = w.rover.rock_contact_indices()
+    return w.data.qpos.copy(), touched
+
+
+def test_switching_tile_worlds_matches_one_world_with_every_rock():
+    """The rover drives from tile (-1, -1) into tile (0, -1) and into rock 0. Moving the state
+    between the tile worlds must reproduce the drive in one world holding every rock: the
+    same track and the same contact (rock 0 exists only in the second tile's world)."""
+    patch, rocks = _tiles_site()
+    one = World(Arena(patch, rocks))
+    one.place_rover(-6.0, -3.0, 0.0, settle_s=0.2)
+    one.rover.drive(0.5, 0.0)
+    ref_q, ref_hit = _drive_east(lambda: one, 3400)  # 17 s: 8.5 m, into the rock at x 12
+    assert ref_hit == [0]
+
+    tiles = RockTiles(patch, rocks, tile_m=20.0, reach_m=9.0, hysteresis_m=2.0)
+    state = {"key": tiles.key_at(-6.0, -3.0), "switches": 0}
+    first = tiles.world(state["key"])
+    first.place_rover(-6.0, -3.0, 0.0, settle_s=0.2)
+    first.rover.drive(0.5, 0.0)
+
+    def current() -> World:
+        w = tiles.world(state["key"])
+        x, y = w.rover.pose.x, w.rover.pose.y
+        if tiles.needs_switch(state["key"], x, y):
+            state["key"] = tiles.key_at(x, y)
+            new = tiles.world(state["key"])
+            new.copy_state(w)
+            state["switches"] += 1
+            return new
+        return w
+
+    q, hit = _drive_east(current, 3400)
+    assert state["switches"] == 1 and state["key"] == (0, -1)
+    assert hit == [0]
+    # Equal to the last bit here (MuJoCo 4.0.1); leaving out the solver's warm start in
+    # copy_state already shows as ~3e-10 m, the actuator activations as centimetres.
+    np.testing.assert_allclose(q, ref_q, rtol=0, atol=1e-12)
+
+
+def test_copy_state_rejects_another_rover():
+    patch, _ = _tiles_site()
+    w = World(Arena(patch))
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body()
+    body.add_freejoint()
+    body.add_geom(size=[0.1, 0.1, 0.1])  # a free box: no wheels, no actuators
+    bogus = World.__new__(World)  # only model and data are read
+    bogus.model = spec.compile()
+    bogus.data = mujoco.MjData(bogus.model)
+    with pytest.raises(InputError):
+        w.copy_state(bogus)
