@@ -40,6 +40,7 @@ import tempfile
 import threading
 import time
 import tomllib
+import uuid
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -953,7 +954,10 @@ def run_campaign(tasks: Sequence[dict[str, Any]], out_dir: str | Path,
     skipped = len(unique) - len(todo)
     if opts.max_tasks is not None:
         todo = todo[:opts.max_tasks]
-    run_id = time.strftime("%Y%m%dT%H%M%S", time.gmtime()) + f"-{os.getpid()}"
+    # time for readability, a random suffix so two runs started in one second never share part
+    # file names (uuid4: not derived from the seed, it names a run, not a result)
+    stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+    run_id = f"{stamp}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     serial = opts.engine == "serial" or (opts.workers == 0 and not opts.scheduler)
     say(f"campaign: {len(unique)} tasks, {skipped} already done, {len(todo)} to run "
         f"({'serial' if serial else 'dask'}), results in {out}")
