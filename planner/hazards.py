@@ -561,6 +561,9 @@ def _background(img: np.ndarray, free: np.ndarray, sigma_px: float) -> np.ndarra
     return out
 
 
+STEEP_TEST_MAX_ELEVATION_DEG = 65.0
+
+
 def _steep_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: float,
                  p: HazardParams, az: float | None, elev: float
                  ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -703,7 +706,11 @@ def detect_hazards(image: np.ndarray, mpp: float,
     if az is None:
         az = _estimate_azimuth(_pair_offsets(dark, bright))
     elev = p.sun_elevation_deg
-    if elev is not None:
+    # The steep-wall test was validated for sun elevations up to STEEP_TEST_MAX_ELEVATION_DEG;
+    # under a higher sun a 25 deg wall darkens by only ~20 % and the test dropped nearly every
+    # fresh crater of the default scene at 75 deg (recall 0.004), so above it the detector
+    # keeps every contrasted feature, as without an elevation.
+    if elev is not None and elev <= STEEP_TEST_MAX_ELEVATION_DEG:
         n0 = int((dark | bright).sum())
         dark, bright, _ = _steep_parts(img8, dark, bright, mpp, p, az, elev)
         counts["gentle_cells_dropped"] = n0 - int((dark | bright).sum())
