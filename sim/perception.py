@@ -16,6 +16,11 @@ sight on the same obstacle mask (``planner.waypoints.simplify_path``). A replan 
 cell blocked *after* the current route was made lies on the route ahead (``route_conflict``);
 cells blocked before were already avoided by it.
 
+Retargeting (``retarget``): the goal is the pit rim, not one cell. When detections cut the goal
+off, the rover aims instead at the rim goal site (``goal_sites_xy_m``, every site the planner
+found in the crop) nearest by path cost on its current map: one multi-source Dijkstra from the
+sites (``planner.search.field.distance_field``), read at the rover's cell.
+
 Only the cells of new detections are touched: a detection's cell is handled once (later hits
 in a cell already holding one add nothing), and its disc is a precomputed stencil.
 
@@ -34,6 +39,7 @@ import numpy as np
 
 from planner.errors import InputError
 from planner.search.dstar_lite import DStarLite
+from planner.search.field import distance_field
 
 
 @dataclass(frozen=True)
@@ -146,12 +152,15 @@ class Perception:
 
     ``prior_obstacle``: bool ``(rows, cols)`` on ``grid`` (True = blocked in the plan's rover
     C-space). ``goal_xy_m``: the goal (site m). ``inflate_m``: detection disc radius (m).
+    ``goal_sites_xy_m``: ``(K, 2)`` every acceptable goal site (site m; the pit's rim goals),
+    targets for ``retarget``; sites outside the map are dropped (default: just the goal).
     """
 
     def __init__(self, prior_obstacle: np.ndarray, grid: CropGrid, goal_xy_m: np.ndarray,
                  inflate_m: float, escape_m: float = 3.0, goal_slack_m: float = 3.0,
                  keep_near_xy_m: np.ndarray | None = None, keep_near_cost: float = 0.1,
-                 keep_near_cap_m: float = 10.0) -> None:
+                 keep_near_cap_m: float = 10.0,
+                 goal_sites_xy_m: np.ndarray | None = None) -> None:
         prior = np.asarray(prior_obstacle, dtype=bool)
         if prior.shape != tuple(grid.shape):
             raise InputError(f"rover map: expected shape {grid.shape}, got {prior.shape}")
@@ -181,6 +190,14 @@ class Perception:
         # instead (inside the mission's goal tolerance).
         self.goal_slack_m = float(goal_slack_m)
         self.goal_moves = 0
+        self.goal_retargets = 0
+        sites = (self.goal_xy_m[None] if goal_sites_xy_m is None
+                 else np.asarray(goal_sites_xy_m, dtype=np.float64).reshape(-1, 2))
+        src = grid.xy_to_rc(sites)
+        src = src[grid.inside(src)]
+        # The planned goal is always a site (a plan's goal is one of its rim goals anyway).
+        self.goal_sites_rc = np.unique(np.vstack([src, np.array([self.goal_rc])]), axis=0)
+        self._near_sites: tuple[float, np.ndarray] | None = None
         self._base = self._route_bias(keep_near_xy_m, keep_near_cost, keep_near_cap_m)
         self._dstar: DStarLite | None = None
         self.cells_blocked_by_detection = 0
@@ -192,6 +209,25 @@ class Perception:
         it after a rock was found on it."""
         return self.goal_xy_m if self.goal_moves == 0 else self.grid.rc_to_xy(
             np.array(self.goal_rc))
+
+    def goal_site_within(self, xy_m: tuple[float, float], tol_m: float) -> np.ndarray | None:
+        """The goal site (site m, its cell centre) nearest ``xy_m`` if within ``tol_m``, else
+        None. Any rim site counts as the goal: the mission is to reach the rim."""
+        if self._near_sites is None or self._near_sites[0] != tol_m:
+            # Cells within tol + half a cell diagonal of a site: an O(1) test at 20 Hz before
+            # the exact one over the few thousand sites.
+            m = np.full(self.grid.shape, 255, np.uint8)
+            m[self.goal_sites_rc[:, 0], self.goal_sites_rc[:, 1]] = 0
+            d = cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * self.mpp
+            self._near_sites = (tol_m, d <= tol_m + 0.75 * self.mpp)
+        r, c = (int(v) for v in self.grid.xy_to_rc(np.asarray(xy_m, dtype=np.float64)))
+        if not (0 <= r < self.grid.shape[0] and 0 <= c < self.grid.shape[1]) \
+                or not self._near_sites[1][r, c]:
+            return None
+        p = self.grid.rc_to_xy(self.goal_sites_rc)
+        d = np.hypot(p[:, 0] - xy_m[0], p[:, 1] - xy_m[1])
+        k = int(np.argmin(d))
+        return p[k] if d[k] <= tol_m else None
 
     # ---- map -------------------------------------------------------------------------------
     def _route_bias(self, route_xy_m: np.ndarray | None, extra: float,
@@ -327,6 +363,27 @@ class Perception:
         """The rover's cell, or the nearest free cell within ``escape_m`` when it is blocked
         (a detection can land within the inflation radius of where the rover stands)."""
         return self._nearest_free(xy_m, self.escape_m)
+
+    def retarget(self, xy_m: tuple[float, float]) -> tuple[int, int] | None:
+        """Make the goal site nearest by path cost from the rover (on the current map) the
+        goal, and return its cell; None when no site is reachable (the goal is left as it
+        was). Called when the goal is cut off: the next ``replan`` plans to the new goal."""
+        start, _ = self._start_cell(np.asarray(xy_m, dtype=np.float64))
+        if self.blocked[start]:
+            return None
+        # Symmetric move costs: the field from the sites is the cost to the nearest site.
+        f = distance_field(self.costmap(), self.mpp, self.goal_sites_rc)
+        k = int(f.source_index[start])
+        if k < 0 or not np.isfinite(f.dist_m[start]):
+            return None
+        new = (int(self.goal_sites_rc[k, 0]), int(self.goal_sites_rc[k, 1]))
+        if new != self.goal_rc:
+            self.goal_rc = new
+            self.goal_xy_m = self.grid.rc_to_xy(np.array(new, dtype=np.float64))
+            self.goal_moves = 0  # goal_point_m is the new site itself
+            self.goal_retargets += 1
+            self._dstar = None  # D* Lite's goal is fixed: a fresh search to the new one
+        return new
 
     def replan(self, xy_m: tuple[float, float]) -> ReplanResult:
         """Plan from the rover's position to the goal on the current map (D* Lite repair)."""

@@ -124,6 +124,9 @@ class MissionInputs:
     ``frame``: the plan's pixel grid (= the scene's). ``elevation_m``: truth bare elevation on
     it (m). ``rocks``: every truth rock. ``rover_obstacle``: the planner's rover C-space (True =
     blocked) on ``frame``. ``waypoints_m``: the route (K, 2) site metres, LZ first, goal last.
+    ``rim_goals_m``: (G, 2) site metres, every goal site the planner found (a ring back from
+    the pit edge); reaching any of them is reaching the goal, and the rover retargets to the
+    nearest reachable one when its goal is cut off (default: just the planned goal).
     """
 
     frame: GridFrame
@@ -135,6 +138,7 @@ class MissionInputs:
     margin_m: float
     planned_length_m: float | None = None
     terrain_source: str = SCENE_TERRAIN
+    rim_goals_m: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         shape = tuple(self.frame.shape)
@@ -147,6 +151,10 @@ class MissionInputs:
         if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
             raise InputError(f"waypoints: expected (K >= 2, 2) site metres, got {wp.shape}")
         self.waypoints_m = wp
+        rim = wp[-1:] if self.rim_goals_m is None else np.asarray(self.rim_goals_m, np.float64)
+        if rim.ndim != 2 or rim.shape[1] != 2 or not np.all(np.isfinite(rim)):
+            raise InputError(f"rim goals: expected (G, 2) finite site metres, got {rim.shape}")
+        self.rim_goals_m = rim if len(rim) else wp[-1:]
         if self.planned_length_m is None:
             self.planned_length_m = polyline_length_m(wp)
 
@@ -164,7 +172,25 @@ def inputs_from_plan(plan: Any, scene: Any) -> MissionInputs:
                          rocks=scene_rocks(scene), rover_obstacle=plan.rover_obstacle,
                          waypoints_m=plan.waypoints_m, requirement_m=plan.config.requirement_m,
                          margin_m=plan.config.rover.margin_m,
-                         planned_length_m=float(plan.length_m))
+                         planned_length_m=float(plan.length_m),
+                         rim_goals_m=_rim_goals_of_plan(plan))
+
+
+def _rim_goals_of_plan(plan: Any) -> np.ndarray | None:
+    rc = np.asarray(getattr(plan, "rim_goals_rc", np.zeros((0, 2))), dtype=np.float64)
+    return plan.frame.px_to_m(rc[:, ::-1]) if rc.ndim == 2 and len(rc) else None
+
+
+def _rim_goals_of_doc(doc: dict[str, Any]) -> np.ndarray | None:
+    """plan.json's ``rim_goals.m`` when present (older plans have none: None)."""
+    m = (doc.get("rim_goals") or {}).get("m") if isinstance(doc.get("rim_goals"), dict) else None
+    if not m:
+        return None
+    try:
+        return np.asarray(m, dtype=np.float64).reshape(-1, 2)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"plan.json: bad rim_goals.m ({exc}); expected (G, 2) site metres") \
+            from None
 
 
 def inputs_from_terrain(doc: dict[str, Any], rover_map: np.ndarray, elevation_m: np.ndarray,
@@ -177,7 +203,7 @@ def inputs_from_terrain(doc: dict[str, Any], rover_map: np.ndarray, elevation_m:
                          rocks=empty, rover_obstacle=np.asarray(rover_map) > 127,
                          waypoints_m=base["wp"], requirement_m=base["req"],
                          margin_m=base["margin"], planned_length_m=base["length"],
-                         terrain_source=terrain_source)
+                         terrain_source=terrain_source, rim_goals_m=_rim_goals_of_doc(doc))
 
 
 def _plan_doc_fields(doc: dict[str, Any]) -> dict[str, Any]:
@@ -209,7 +235,8 @@ def inputs_from_plan_doc(doc: dict[str, Any], rover_map: np.ndarray, scene: Any
     _check_same_grid(frame, scene.frame)
     return MissionInputs(frame=frame, elevation_m=scene.elevation_m, rocks=scene_rocks(scene),
                          rover_obstacle=np.asarray(rover_map) > 127, waypoints_m=wp,
-                         requirement_m=req, margin_m=margin, planned_length_m=length)
+                         requirement_m=req, margin_m=margin, planned_length_m=length,
+                         rim_goals_m=_rim_goals_of_doc(doc))
 
 
 def _check_same_grid(a: GridFrame, b: GridFrame) -> None:
@@ -355,7 +382,8 @@ class Mission:
         self.inflate_m = geo["half_diagonal_m"] + inputs.margin_m
         self.perception = Perception(prior, self.grid, route[-1], self.inflate_m,
                                      goal_slack_m=cfg.goal_slack_m, keep_near_xy_m=route,
-                                     keep_near_cost=cfg.keep_near_cost)
+                                     keep_near_cost=cfg.keep_near_cost,
+                                     goal_sites_xy_m=inputs.rim_goals_m)
 
         # The world: one per rock tile (sim.world.RockTiles), or one holding every rock.
         # Reach: what a ray from the sensor (on the chassis, within its half-diagonal of the
@@ -489,12 +517,22 @@ class Mission:
                               f"{'seen' if c.detected_before else 'never seen'}) at "
                               f"({c.x_m:.1f}, {c.y_m:.1f}) m, t = {t:.1f} s")
                     break
-                if dgoal <= cfg.goal_tolerance_m:
+                site = (goal if dgoal <= cfg.goal_tolerance_m
+                        else per.goal_site_within((x, y), cfg.goal_tolerance_m))
+                if site is not None:
+                    # The goal is the rim: any rim goal site within the tolerance counts.
                     verdict = "goal_reached"
-                    reason = f"within {dgoal:.2f} m of the goal at t = {t:.1f} s"
-                    if per.goal_moves:
+                    dgoal = math.hypot(site[0] - x, site[1] - y)
+                    off = math.dist(site, self.route0[-1])
+                    which = ("the planned goal" if off < 1e-6 else
+                             f"a rim goal site {off:.1f} m from the planned goal")
+                    reason = f"within {dgoal:.2f} m of {which} at t = {t:.1f} s"
+                    if per.goal_retargets:
+                        reason += f" (retargeted {per.goal_retargets}x: planned goal cut off)"
+                    elif per.goal_moves:
                         reason += (f" (goal moved {math.dist(goal, self.route0[-1]):.1f} m off a "
                                    f"rock found on it)")
+                    goal = np.asarray(site, dtype=np.float64)
                     break
                 if tilt > tip_rad:
                     verdict = "tipped_over"
@@ -562,10 +600,23 @@ class Mission:
                         np.round(cxy, 2).tolist(), np.round(pts[:16, :2], 2).tolist(),
                         old_rem, polyline_length_m(res.polyline_xy_m) if res.ok else math.inf,
                         res.expanded, res.cost_m, list(res.start_rc), res.escaped, res.ok))
+                    if not res.ok and per.retarget((x, y)) is not None:
+                        # The goal is cut off: aim at the nearest rim goal site still
+                        # reachable on the rover's map.
+                        res = per.replan((x, y))
+                        replans.append(Replan(
+                            t, x, y, "goal_retarget", [], [], [], old_rem,
+                            polyline_length_m(res.polyline_xy_m) if res.ok else math.inf,
+                            res.expanded, res.cost_m, list(res.start_rc), res.escaped, res.ok))
+                        say(f"  goal cut off: retargeted to the rim goal site at "
+                            f"({per.goal_xy_m[0]:.1f}, {per.goal_xy_m[1]:.1f}) m, "
+                            f"{math.dist(per.goal_xy_m, self.route0[-1]):.1f} m from the "
+                            f"planned goal")
                     if not res.ok:
                         verdict = "stuck"
-                        reason = (f"no collision-free route to the goal from ({x:.1f}, "
-                                  f"{y:.1f}) m on the rover's map")
+                        reason = (f"no collision-free route to the goal or any of the "
+                                  f"{len(per.goal_sites_rc)} rim goal sites in the map from "
+                                  f"({x:.1f}, {y:.1f}) m on the rover's map")
                         break
                     goal = per.goal_point_m
                     follower.set_path(res.polyline_xy_m, x, y)
@@ -665,6 +716,10 @@ class Mission:
                    "cells_blocked_by_detection": per.cells_blocked_by_detection,
                    "obstacle_points": per.points_ingested,
                    "goal_moves": per.goal_moves,
+                   "goal_retargets": per.goal_retargets,
+                   "goal_final_xy_m": [round(float(v), 2) for v in goal],
+                   "goal_final_from_planned_m": round(math.dist(goal, self.route0[-1]), 2),
+                   "rim_goal_sites_in_map": len(per.goal_sites_rc),
                    "final_dist_to_planned_goal_m": math.dist((p.x, p.y), self.route0[-1]),
                    "time_limit_s": t_limit},
         )

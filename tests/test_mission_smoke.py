@@ -181,3 +181,38 @@ def test_report_json_round_trip(run, tmp_path):
     assert doc["passed"] is True and doc["replan_count"] == len(res.report.replans)
     assert doc["meets_requirement"] is True
     assert set(doc["hidden"]) >= {"placed", "met", "detected", "avoided"}
+
+
+def _walled_goal_site(with_rim: bool) -> MissionInputs:
+    """Flat 90 x 50 m site, a straight 56 m route to a goal that a ring of rocks (0.6 m, not
+    on the rover's map, gaps narrower than the rover) encloses; rim goal sites 8-12 m north
+    and south of the goal along x = 25.5 m."""
+    frame = GridFrame((50, 90), 1.0)
+    goal = np.array([25.5, 0.5])
+    ang = np.linspace(0.0, 2.0 * np.pi, 28, endpoint=False)
+    d = np.full(len(ang), 0.6)
+    rocks = Rocks(goal[0] + 3.5 * np.cos(ang), goal[1] + 3.5 * np.sin(ang), d, 0.5 * d)
+    ys = np.r_[np.arange(-12, -7), np.arange(8, 13)] + 0.5
+    rim = np.r_[np.stack([np.full(len(ys), 25.5), ys], axis=1), goal[None]]
+    return MissionInputs(frame=frame, elevation_m=np.zeros(frame.shape, np.float32),
+                         rocks=rocks, rover_obstacle=np.zeros(frame.shape, bool),
+                         waypoints_m=np.array([[-30.5, 0.5], goal]), requirement_m=40.0,
+                         margin_m=0.5, rim_goals_m=rim if with_rim else None)
+
+
+def test_walled_off_goal_retargets_to_another_rim_site():
+    site = _walled_goal_site(with_rim=True)
+    rep = Mission(site, hidden_rocks=0, seed=0).run().report
+    assert rep.verdict == "goal_reached" and rep.passed and not rep.collisions, rep.reason
+    why = [r.reason for r in rep.replans]
+    assert "goal_retarget" in why and rep.replans[why.index("goal_retarget")].ok
+    assert not rep.replans[why.index("goal_retarget") - 1].ok  # the planned goal was cut off
+    assert rep.extra["goal_retargets"] == 1
+    # It ended at one of the other rim sites, not at the planned goal.
+    end = np.array(rep.extra["goal_final_xy_m"])
+    assert np.min(np.hypot(*(site.rim_goals_m[:-1] - end).T)) < 1e-6
+    assert rep.extra["goal_final_from_planned_m"] >= 8.0 - 1e-6
+    assert rep.final_dist_to_goal_m <= rep.goal_tolerance_m
+    # Without the rim goals (the planned goal only) the same traverse ends stuck.
+    alone = Mission(_walled_goal_site(with_rim=False), hidden_rocks=0, seed=0).run().report
+    assert alone.verdict == "stuck" and "goal_retarget" not in [r.reason for r in alone.replans]

@@ -181,3 +181,68 @@ def test_rock_on_the_goal_moves_the_goal_within_the_slack():
     per.ingest(goal[None] + np.array([[-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [1.0, 1.0],
                                       [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0], [2.0, 0.0]]))
     assert not per.replan(start).ok
+
+
+def _ring_sites(g: CropGrid, center_rc: tuple[int, int], radius: float) -> np.ndarray:
+    """Rim goal sites: the cells of a one-cell ring around a 'pit' (site m)."""
+    r, c = np.mgrid[:g.shape[0], :g.shape[1]]
+    d = np.hypot(r - center_rc[0], c - center_rc[1])
+    ring = np.argwhere((d > radius) & (d <= radius + 1.0))
+    return g.rc_to_xy(ring)
+
+
+def test_goal_walled_off_retargets_to_the_nearest_reachable_rim_site():
+    """Rocks found around the planned goal cut it off: ``retarget`` picks the rim site
+    nearest by path cost on the current map (checked against A* to every site), and the
+    replan then reaches it on free cells."""
+    g = grid()
+    sites = _ring_sites(g, (30, 60), 8.0)
+    goal_rc = np.array([30, 51])  # the ring's west point
+    goal = g.rc_to_xy(goal_rc)
+    assert np.any(np.all(g.xy_to_rc(sites) == goal_rc, axis=1))
+    prior = np.zeros(g.shape, bool)
+    r, c = np.mgrid[:g.shape[0], :g.shape[1]]
+    prior[np.hypot(r - 30, c - 60) <= 6.0] = True  # the pit itself
+    per = Perception(prior, g, goal, inflate_m=1.0, goal_sites_xy_m=sites)
+    start = tuple(g.rc_to_xy(np.array([30, 5])))
+    first = per.replan(start)
+    assert first.ok and tuple(per.goal_rc) == (30, 51)
+    # A wall of rocks (C-space) 3 cells around the goal: no route to it any more.
+    ang = np.linspace(0.0, 2.0 * np.pi, 60, endpoint=False)
+    wall = goal + 3.0 * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    per.ingest(wall)
+    assert not per.replan(start).ok
+    new = per.retarget(start)
+    assert new is not None and new != (30, 51) and per.goal_retargets == 1
+    # The chosen site is the cheapest reachable one (fresh A* to each site as the reference).
+    cm = per.costmap()
+    s_rc = tuple(int(v) for v in g.xy_to_rc(np.asarray(start)))
+    costs = {}
+    for rc in per.goal_sites_rc:
+        ref = astar(cm, MPP, s_rc, (int(rc[0]), int(rc[1])))
+        if ref.found:
+            costs[(int(rc[0]), int(rc[1]))] = ref.cost_m
+    assert (30, 51) not in costs and costs
+    assert costs[new] == pytest.approx(min(costs.values()), rel=1e-6)
+    res = per.replan(start)
+    assert res.ok and tuple(res.path_rc[-1]) == new
+    assert not per.blocked[res.path_rc[:, 0], res.path_rc[:, 1]].any()
+    assert np.allclose(per.goal_point_m, g.rc_to_xy(np.array(new)))
+    # The goal test accepts any site within the tolerance, and nothing farther.
+    site_xy = g.rc_to_xy(np.array(new))
+    assert np.allclose(per.goal_site_within(tuple(site_xy + np.array([0.3, 0.2])), 1.0), site_xy)
+    assert per.goal_site_within(start, 1.0) is None
+
+
+def test_retarget_fails_when_no_site_is_reachable():
+    g = grid()
+    prior = np.zeros(g.shape, bool)
+    prior[:, 40] = True  # a wall between the rover and every site
+    sites = g.rc_to_xy(np.array([[10, 60], [30, 70], [50, 60]]))
+    per = Perception(prior, g, sites[1], inflate_m=1.0, goal_sites_xy_m=sites)
+    start = tuple(g.rc_to_xy(np.array([30, 10])))
+    assert per.retarget(start) is None
+    assert per.goal_rc == (30, 70) and per.goal_retargets == 0
+    # Without extra sites only the planned goal is a site.
+    only = Perception(np.zeros(g.shape, bool), g, sites[1], inflate_m=1.0)
+    assert only.goal_sites_rc.tolist() == [[30, 70]]
