@@ -276,7 +276,9 @@ def _simulate(ev: Evaluation, space: Space, scene: Any, cfg: ExperimentConfig,
             rover_obstacle=space.rover_obstacle,
             waypoints_m=scene.frame.px_to_m(ev.polyline_rc[:, ::-1]),
             requirement_m=cfg.mission.requirement_m, margin_m=cfg.mission.rover.margin_m,
-            planned_length_m=float(ev.polyline_length_m))
+            planned_length_m=float(ev.polyline_length_m),
+            # the goal is the rim: a rover cut off from its goal cell retargets along it
+            rim_goals_m=scene.frame.px_to_m(space.rim_goals_rc[:, ::-1].astype(float)))
         rep = Mission(inputs, hidden_rocks=cfg.hidden_rocks, seed=seed).run().report
     except InputError as exc:
         return {"sim_verdict": "error", "sim_error": str(exc),
