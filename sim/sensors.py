@@ -238,13 +238,18 @@ class HazardSensor:
                       np.ascontiguousarray(dirs, dtype=np.float64), self._elev, self._x0,
                       self._y0, hf.mpp, self._step_m, float(self.config.range_m))
 
-    def scan(self, ground: str = "grid") -> HazardScan:
+    def scan(self, ground: str = "grid", pan_rad: float = 0.0) -> HazardScan:
         """Cast the ray pattern from the current state (call after ``mj_step``/``forward``).
         ``ground``: ``"grid"`` (default, line of sight on the heightfield data) or
-        ``"mujoco"`` (mj_multiRay against the heightfield too; slow for flat rays)."""
+        ``"mujoco"`` (mj_multiRay against the heightfield too; slow for flat rays).
+        ``pan_rad`` turns the pattern about the vertical (a mast pan), for a panorama."""
         if ground not in ("grid", "mujoco"):
             raise InputError(f"ground: expected 'grid' or 'mujoco', got {ground!r}")
         origin, dirs = self.pose()
+        if pan_rad:
+            c, s = math.cos(pan_rad), math.sin(pan_rad)
+            dirs = np.ascontiguousarray(dirs @ np.array([[c, s, 0.0], [-s, c, 0.0],
+                                                         [0.0, 0.0, 1.0]]))
         n = len(dirs)
         group = self._rock_group if ground == "grid" else self._all_group
         mujoco.mj_multiRay(self.model, self.data, origin, dirs.ravel(), group, 1,

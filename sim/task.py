@@ -77,6 +77,7 @@ class SimConfig:
     # steps over one between scans; the 60 deg fan's rays are 2 deg apart.
     sensor_every: int = 20  # at most 1 s between scans (also when standing still)
     scan_every_m: float = 0.25
+    panorama_scans: int = 8  # scans of a full pan at the LZ before the first move (0: none)
     scan_every_deg: float = 5.0
     ray_log_every: int = 2  # scans per logged ray set (~1 Hz at full speed)
     goal_tolerance_m: float = 1.5
@@ -483,6 +484,42 @@ class Mission:
             if progress is not None:
                 progress(msg)
 
+        def sense(t: float, x: float, y: float, geom_rock: np.ndarray,
+                  pan_rad: float = 0.0) -> np.ndarray:
+            """One scan: obstacle points into the rover's map, rays and first detections
+            into the records. Returns the obstacle points."""
+            nonlocal n_scan
+            scan = self.sensor.scan(pan_rad=pan_rad)
+            n_scan += 1
+            above = scan.hit & (scan.height_above_ground_m > cfg.obstacle_height_m)
+            pts = scan.points_m[above]
+            per.ingest(pts)
+            if n_scan % cfg.ray_log_every == 1 or cfg.ray_log_every == 1:
+                rays.add(t, scan.origin_m, scan.points_m)
+            if n_rocks:
+                d = np.hypot(rocks.x_m - x, rocks.y_m - y) - radius
+                met = np.isnan(first_met) & (d <= rng_m)
+                first_met[met] = t
+                gids = scan.geom_id[above & scan.is_rock]
+                for i in np.unique(geom_rock[gids]):
+                    if i >= 0 and np.isnan(first_det[i]):
+                        first_det[i] = t
+                        detections.append(Detection(
+                            t, int(i), float(rocks.x_m[i]), float(rocks.y_m[i]),
+                            float(rocks.diameter_m[i]), float(rocks.height_m[i]),
+                            float(max(d[i], 0.0)), [x, y],
+                            bool(self.rock_hidden[i]), bool(self.rock_placed[i]),
+                            bool(self.rock_on_route[i])))
+            return pts
+
+        if cfg.sensing and cfg.panorama_scans > 0:
+            # Deployment panorama: before its first move the rover pans its hazard camera all
+            # the way round (as rovers image their surroundings after egress), so a rock beside
+            # it at the LZ is on its map before a turn in place swings a corner into it.
+            for k in range(cfg.panorama_scans):
+                sense(w.time_s, x, y, geom_rock,
+                      2.0 * math.pi * k / cfg.panorama_scans)
+
         try:
             while True:
                 # One read of the state as floats (rover.state): this block runs at 20 Hz.
@@ -565,27 +602,7 @@ class Mission:
                     or abs(_wrap(yaw - scan_yaw)) >= scan_turn_rad)
                 if scanned:
                     scan_xy, scan_yaw, scan_ctrl = (x, y), yaw, n_ctrl
-                    scan = self.sensor.scan()
-                    n_scan += 1
-                    above = scan.hit & (scan.height_above_ground_m > cfg.obstacle_height_m)
-                    pts = scan.points_m[above]
-                    per.ingest(pts)
-                    if n_scan % cfg.ray_log_every == 1 or cfg.ray_log_every == 1:
-                        rays.add(t, scan.origin_m, scan.points_m)
-                    if n_rocks:
-                        d = np.hypot(rocks.x_m - x, rocks.y_m - y) - radius
-                        met = np.isnan(first_met) & (d <= rng_m)
-                        first_met[met] = t
-                        gids = scan.geom_id[above & scan.is_rock]
-                        for i in np.unique(geom_rock[gids]):
-                            if i >= 0 and np.isnan(first_det[i]):
-                                first_det[i] = t
-                                detections.append(Detection(
-                                    t, int(i), float(rocks.x_m[i]), float(rocks.y_m[i]),
-                                    float(rocks.diameter_m[i]), float(rocks.height_m[i]),
-                                    float(max(d[i], 0.0)), [x, y],
-                                    bool(self.rock_hidden[i]), bool(self.rock_placed[i]),
-                                    bool(self.rock_on_route[i])))
+                    pts = sense(t, x, y, geom_rock)
                     conflict = per.route_conflict(follower.progress_m)
                     if len(conflict):
                         replan_why = "detection"

@@ -128,3 +128,16 @@ def test_config_validation():
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
     assert math.degrees(math.asin(-d[1, 2])) == pytest.approx(20.0)
     assert mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_SITE, "hazard_mount") >= 0
+
+
+def test_pan_sees_a_rock_behind():
+    """The deployment panorama: a rock behind the rover is out of the forward fan, and in
+    view once the pattern is panned half a turn."""
+    world = _world(np.zeros((N, N)), Rocks(x_m=[-5.0], y_m=[0.0], diameter_m=[0.8],
+                                             height_m=[0.5]))
+    sensor = world.hazard_sensor(WIDE)
+    assert not sensor.scan().is_rock.any()
+    back = sensor.scan(pan_rad=math.pi)
+    assert back.is_rock.any()
+    pts = back.obstacle_points(0.1)
+    assert np.all(np.hypot(pts[:, 0] + 5.0, pts[:, 1]) <= 0.4 + 1e-6)
