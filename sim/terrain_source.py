@@ -30,6 +30,10 @@ import scipy.ndimage
 from planner.errors import InputError
 from planner.imageio import MAX_PIXELS
 
+# The inversion must use the very photometric model the renderer uses (McEwen 1996).
+from sim.scene.render import _reflectance
+from sim.scene.render import lunar_lambert_L as _lunar_lambert_L
+
 GEOTIFF_PIXEL_SCALE_TAG = 33550
 GDAL_NODATA_TAG = 42113
 MAX_MISSING_FRACTION = 0.20  # a DEM with more holes than this is refused
@@ -166,18 +170,6 @@ def load_dem(path: str | Path, expected_shape: tuple[int, int],
 # ---------------------------------------------------------------------------------------------
 # Photoclinometry
 
-
-def _lunar_lambert_L(phase_deg: float) -> float:
-    # McEwen (1996) as in sim.scene.render; repeated here so this module stays stand-alone.
-    a = float(phase_deg)
-    return float(np.clip(1.0 - 0.019 * a + 2.42e-4 * a**2 - 1.46e-6 * a**3, 0.0, 1.0))
-
-
-def _reflectance(mu0: np.ndarray, mu: np.ndarray, photometry: str, big_l: float) -> np.ndarray:
-    mu0 = np.clip(mu0, 0.0, None)
-    if photometry == "lambert":
-        return mu0
-    return 2.0 * big_l * mu0 / (mu0 + np.clip(mu, 1e-6, None)) + (1.0 - big_l) * mu0
 
 
 def shading_table(sun_elevation_deg: float, photometry: str = "lunar-lambert",
