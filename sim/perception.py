@@ -40,6 +40,7 @@ import numpy as np
 from planner.errors import InputError
 from planner.search.dstar_lite import DStarLite
 from planner.search.field import distance_field
+from planner.waypoints import simplify as simplify_path
 
 
 @dataclass(frozen=True)
@@ -86,44 +87,11 @@ def disc_stencil(radius_m: float, mpp: float) -> np.ndarray:
     return np.stack([dr[keep], dc[keep]], axis=1).astype(np.int64)
 
 
-def line_of_sight(obstacle: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray) -> bool:
-    """True when the straight segment between cell positions ``a`` and ``b`` (row, col) crosses
-    no obstacle cell, sampled every quarter cell."""
-    a = np.asarray(a_rc, dtype=np.float64)
-    b = np.asarray(b_rc, dtype=np.float64)
-    n = max(math.ceil(4.0 * float(np.max(np.abs(b - a)))), 1)
-    t = np.linspace(0.0, 1.0, n + 1)[:, None]
-    cells = np.rint(a + t * (b - a)).astype(np.int64)
-    return not bool(obstacle[cells[:, 0], cells[:, 1]].any())
-
-
-def _simplify_fallback(path_rc: np.ndarray, obstacle: np.ndarray) -> np.ndarray:
-    """Greedy line-of-sight string pulling of a cell path (used only while
-    ``planner.waypoints`` is missing)."""
-    path = np.asarray(path_rc, dtype=np.int64)
-    keep = [0]
-    i = 0
-    while i < len(path) - 1:
-        j = i + 1
-        while j + 1 < len(path) and line_of_sight(obstacle, path[i], path[j + 1]):
-            j += 1
-        keep.append(j)
-        i = j
-    return path[keep].astype(np.float64)
-
-
 def simplify(path_rc: np.ndarray, obstacle: np.ndarray, mpp: float) -> np.ndarray:
-    """Waypoints ``(m, 2)`` float (row, col) of a cell path, by the planner's line-of-sight
-    simplifier (``planner.waypoints``; its entry point is named ``simplify_path`` or
-    ``simplify`` depending on the version, with ``.polyline_rc`` or ``.polyline``)."""
-    try:
-        import planner.waypoints as wp
-    except ImportError:  # pragma: no cover - the planner module was not there yet
-        return _simplify_fallback(path_rc, obstacle)
-    fn = getattr(wp, "simplify_path", None) or wp.simplify
-    out = fn(np.asarray(path_rc, dtype=np.int64), obstacle, mpp)
-    poly = getattr(out, "polyline_rc", None)
-    return np.asarray(out.polyline if poly is None else poly, dtype=np.float64)
+    """Waypoints ``(m, 2)`` float (row, col) of a cell path: the planner's own line-of-sight
+    simplifier (``planner.waypoints.simplify``), so replanned routes are drawn like planned ones."""
+    out = simplify_path(np.asarray(path_rc, dtype=np.int64), obstacle, mpp)
+    return np.asarray(out.polyline, dtype=np.float64)
 
 
 def polyline_length_m(xy_m: np.ndarray) -> float:

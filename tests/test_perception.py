@@ -11,8 +11,9 @@ import pytest
 
 from planner.errors import InputError
 from planner.search.astar import astar
+from planner.waypoints import segment_free
 from sim.follower import PurePursuit
-from sim.perception import CropGrid, Perception, disc_stencil, line_of_sight
+from sim.perception import CropGrid, Perception, disc_stencil
 
 MPP = 1.0
 
@@ -73,13 +74,6 @@ def test_route_conflict_only_ahead_and_only_new_cells():
     assert len(per.route_conflict(0.0)) == 0
 
 
-def test_line_of_sight():
-    obs = np.zeros((10, 10), bool)
-    obs[5, 5] = True
-    assert not line_of_sight(obs, np.array([5, 0]), np.array([5, 9]))
-    assert line_of_sight(obs, np.array([0, 0]), np.array([0, 9]))
-
-
 def test_dstar_replans_match_fresh_astar():
     """A rover walks the current route; rocks appear on it; after every replan the D* Lite
     cost from the rover's cell equals a fresh A* on the same map (1e-6 relative)."""
@@ -116,7 +110,8 @@ def test_dstar_replans_match_fresh_astar():
         assert not per.blocked[res.path_rc[:, 0], res.path_rc[:, 1]].any()
         poly_rc = g.xy_to_colrow(res.polyline_xy_m)[:, ::-1]
         for a, b in itertools.pairwise(poly_rc):
-            assert line_of_sight(per.blocked, a, b)
+            (r0, c0), (r1, c1) = np.rint(a).astype(int), np.rint(b).astype(int)
+            assert segment_free(per.blocked, int(r0), int(c0), int(r1), int(c1))
         assert np.allclose(res.polyline_xy_m[-1], g.rc_to_xy(goal_rc))
         checked += 1
     assert checked >= 4
