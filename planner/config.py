@@ -160,11 +160,15 @@ def load_config(path: str | Path | None) -> MissionConfig:
     """Read a mission config TOML file; ``None`` gives the defaults."""
     if path is None:
         return MissionConfig()
+    return config_from_dict(read_toml(path, "--config", "a TOML mission config"))
+
+
+def read_toml(path: str | Path, option: str, expected: str) -> dict[str, Any]:
+    """Parse a TOML file named by a command-line ``option``; one-line errors name both."""
     p = Path(path)
     if not p.is_file():
-        raise InputError(f"--config {p}: no such file; expected a TOML mission config")
+        raise InputError(f"{option} {p}: no such file; expected {expected}")
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"--config {p}: not valid TOML ({str(exc).splitlines()[0]})") from None
-    return config_from_dict(data)
+        raise InputError(f"{option} {p}: not valid TOML ({str(exc).splitlines()[0]})") from None

@@ -39,7 +39,6 @@ import socket
 import tempfile
 import threading
 import time
-import tomllib
 import uuid
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
@@ -52,7 +51,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from planner.atomic import atomic_path, atomic_write_bytes, atomic_write_json
-from planner.config import OPTIMIZERS, config_from_dict
+from planner.config import OPTIMIZERS, config_from_dict, read_toml
 from planner.errors import InputError
 from planner.progress import Progress
 
@@ -237,12 +236,7 @@ def load_campaign_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]
     (``extent_m``, ``mpp``), ``[mission]`` (planner config keys), ``[sim]`` (SimConfig
     scalars), ``[run]`` (``RUN_KEYS``: engine settings, not part of the task keys)."""
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"--spec {p}: no such file; expected a campaign TOML file")
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"--spec {p}: not valid TOML ({str(exc).splitlines()[0]})") from None
+    doc = read_toml(p, "--spec", "a campaign TOML file")
     unknown = set(doc) - {"grid", "scene", "mission", "sim", "run"}
     if unknown:
         raise InputError(f"--spec {p}: unknown table(s) {sorted(unknown)}; expected grid, "
