@@ -6,7 +6,7 @@ field time (median of runs, after warm-up) and, as the baseline in this process,
 ``MCP_Geometric.find_costs`` from the same sources (the same move model, though it may cut
 corners), as a ratio.
 
-Run: /work/venv/bin/python bench/bench_field.py
+Run: python bench/bench_field.py
 """
 
 from __future__ import annotations
