@@ -42,9 +42,13 @@
       <geom name="chassis_box" type="box" size="0.40 0.30 0.11" pos="0 0 0.14" mass="32"
             rgba="0.85 0.75 0.45 1"/>
       <site name="imu" pos="0 0 0.14" size="0.02"/>
-      <!-- Front-top edge of the chassis (0.40 m above flat ground): the hazard sensor's
-           mount reference (sim/sensors.py sets height and pitch on top of it). -->
-      <site name="hazard_mount" pos="0.40 0 0.25" size="0.02"/>
+      <!-- Hazcam pairs (sim/sensors.py), as MER's (Maki et al. 2003): on a bracket at the
+           chassis front and rear edges, 0.52 m above flat ground (0.37 m above the axles),
+           boresight (site x) 45 deg below the horizon, site y to the camera's left. -->
+      <site name="hazcam_front" pos="0.42 0 0.37" xyaxes="0.70710678 0 -0.70710678 0 1 0"
+            size="0.02"/>
+      <site name="hazcam_rear" pos="-0.42 0 0.37" xyaxes="-0.70710678 0 -0.70710678 0 -1 0"
+            size="0.02"/>
 
       <body name="wheel_fl" pos="0.35 0.42 0">
         <joint name="wheel_fl" class="wheel"/>

@@ -1,33 +1,42 @@
 """The simulated mission as a task with hooks (after dm_control's composer ``Task``), and the
 small loop that runs it (``run_episode``): a plan's route driven by the MuJoCo rover on the
-truth terrain, with the rover's own sensing and D* Lite replanning, ending in a verdict.
+truth terrain, with the rover's own sensing, local map, footprint-checked motion and D* Lite
+replanning, ending in a verdict.
 
 Setup (``Mission.__init__``, stages in ``sim.mission_setup``): crop the truth to the mission
-region, choose the arena's rocks (truth rocks in the corridor, less the LZ's, plus the hidden
-rocks put on the route), build the rover's map (``planner.onboard.perception``) and the
-world(s) (rock tiles), and set the rover at the LZ facing the first segment, settled.
+region (the route and every rim goal site), choose the arena's rocks (truth rocks in the
+corridor, less the LZ's, plus the hidden rocks put on the route), build the rover's onboard
+state (``planner.onboard.perception``) and the world(s) (rock tiles), and set the rover at the
+LZ facing the first segment, settled.
 
 The loop (``run_episode``): ``initialize_episode``; then, until a verdict, ``should_terminate``
-(the stop rules on the state just observed), ``before_step`` (sensing, replanning and the
-follower's command), ``control_every`` physics steps of 5 ms (20 Hz control), ``after_step``
-(observe: read the state, move to the next tile's world if needed, log the step). Then the
-``report`` hook builds the report (``sim.report``), also after Ctrl-C or a ``StopRequested``
-(verdict ``interrupted``).
+(the stop rules on the state just observed), ``before_step`` (sensing, planning and the
+command), ``control_every`` physics steps of 5 ms (20 Hz control), ``after_step`` (observe:
+read the state, move to the next tile's world if needed, log the step). Then the ``report``
+hook builds the report (``sim.report``), also after Ctrl-C or a ``StopRequested`` (verdict
+``interrupted``).
 
 Hooks in detail:
-- sensing: a hazard scan each ``scan_every_m`` of travel or ``scan_every_deg`` of turn (0.25 m,
-  5 deg: about 2 Hz at full speed; at most ``sensor_every`` control steps apart), plus a
-  panorama at the LZ before the first move. Each scan's obstacle points go into the rover's
-  map; a cell blocked on the route ahead (or a cross-track error over ``off_route_m``)
-  triggers a D* Lite replan, and a goal cut off a retarget to the nearest reachable rim goal
-  site; the pure-pursuit follower (``planner.onboard.follower``) drives the current route;
+- sensing: a hazcam scan (``sim.sensors``) each ``scan_every_m`` of travel or
+  ``scan_every_deg`` of turn (at most ``sensor_every`` control steps apart), the front pair
+  forward and the rear pair when backing up; at the LZ both before the first move. Every
+  point goes into the local map, its new hazard cells into the global map; a cell blocked on
+  the route ahead, the footprint not clear on the route ahead (the cell is vetoed), or a
+  cross-track error over ``off_route_m`` triggers a D* Lite replan, and a goal cut off a
+  retarget to the nearest reachable rim goal site;
+- motion: the pure-pursuit follower (``planner.onboard.follower``) proposes, the local
+  planner (``planner.onboard.local_planner``) checks it with the rover's footprint on the
+  local map and substitutes an arc of its fan or a turn when it is not clear;
+- recovery (``planner.onboard.recovery``): no clear motion, no route, or no progress for
+  ``stuck_s`` starts a back-off and re-scan (a bounded number of times) before it is a
+  verdict;
 - stop rules (``sim.stop_rules``, checked at the control rate, contacts included): collision,
   goal reached (any rim goal site within ``goal_tolerance_m``), tipped over (``tip_deg``),
-  stuck (no ``stuck_move_m`` of progress in ``stuck_s``; or no route left), time limit
-  (``time_factor`` x the nominal drive + ``time_extra_s``).
+  stuck (no ``stuck_move_m`` of progress in ``stuck_s`` with no recovery left; or no route
+  left), time limit (``time_factor`` x the nominal drive + ``time_extra_s``).
 
 The per-control-step path is hot (20 Hz over ~2000 s of sim time): the hooks read the state
-as plain floats once, keep it in a tuple, and allocate no arrays unless a scan is due.
+as plain floats once, keep it in a tuple, and allocate little unless a scan is due.
 """
 
 from __future__ import annotations
@@ -42,7 +51,9 @@ import numpy as np
 
 from planner.core.errors import InputError
 from planner.onboard.follower import PurePursuit
+from planner.onboard.footprint import Footprint
 from planner.onboard.perception import Perception, ReplanResult, polyline_length_m
+from planner.onboard.recovery import Recovery
 from sim import stop_rules
 from sim.arena import Rocks, TerrainPatch
 from sim.hidden_rocks import place_hidden_rocks
@@ -198,16 +209,24 @@ class Mission:
         self.rock_hidden, self.rock_on_route = ar.hidden, ar.on_route
         self.rocks_cleared_at_lz, self.truth_rocks_in_crop = ar.cleared_at_lz, ar.truth_in_crop
 
-        # The rover's map: the planner's C-space on the crop, detections inflated by the
-        # rover's half-diagonal plus the plan's margin.
-        self.inflate_m = geo["half_diagonal_m"] + inputs.margin_m
-        self.perception = Perception(region.prior_obstacle, self.grid, route[-1], self.inflate_m,
-                                     escape_m=cfg.escape_m, goal_slack_m=cfg.goal_slack_m,
-                                     keep_near_xy_m=route, keep_near_cost=cfg.keep_near_cost,
-                                     keep_near_cap_m=cfg.keep_near_cap_m,
-                                     goal_sites_xy_m=inputs.rim_goals_m)
-
+        # The rover's onboard state. On the global map a hazard blocks the cells the rover's
+        # centre may not enter at any heading (half-width, footprint margin, half a local
+        # cell) and makes those out to its half-diagonal plus the plan's margin dearer; the
+        # local planner checks the real footprint.
+        self.footprint = Footprint(geo["half_length_m"], geo["half_width_m"],
+                                   cfg.footprint_margin_m)
+        self.inflate_m = geo["half_width_m"] + cfg.footprint_margin_m + 0.5 * cfg.local_map.cell_m
         lz = route[0]
+        self.perception = Perception(
+            region.prior_obstacle, self.grid, route[-1], self.inflate_m, escape_m=cfg.escape_m,
+            goal_slack_m=cfg.goal_slack_m, keep_near_xy_m=route,
+            keep_near_cost=cfg.keep_near_cost, keep_near_cap_m=cfg.keep_near_cap_m,
+            goal_sites_xy_m=inputs.rim_goals_m,
+            soft_m=max(geo["half_diagonal_m"] + inputs.margin_m, self.inflate_m),
+            soft_cost=cfg.hazard_soft_cost, footprint=self.footprint, local_map=cfg.local_map,
+            local_planner=cfg.local_planner, start_xy_m=(float(lz[0]), float(lz[1])))
+        self.recovery = Recovery(cfg.recovery)
+
         self.worlds = MissionWorlds(self.terrain, self.rocks, cfg.tile_m,
                                     reach_m(cfg.sensor.range_m, geo["half_diagonal_m"]),
                                     cfg.tile_hysteresis_m, (float(lz[0]), float(lz[1])))
@@ -216,6 +235,8 @@ class Mission:
         self.world.place_rover(float(lz[0]), float(lz[1]), math.atan2(seg[1], seg[0]),
                                settle_s=cfg.settle_s)
         self.sensor = self.world.hazard_sensor(cfg.sensor)
+        n = self.sensor.n_rays
+        self._ray_pick = np.unique(np.linspace(0, n - 1, min(cfg.ray_log_rays, n)).astype(int))
         self.physics_steps_per_control = cfg.control_every
         self._say: Callable[[str], None] | None = None
         self.setup_wall_s = time.perf_counter() - t0
@@ -235,14 +256,14 @@ class Mission:
 
     def run(self, progress: Callable[[str], None] | None = None) -> MissionResult:
         """Drive to the goal (or until a stop rule fires); ``progress`` gets one-line
-        messages (every tenth of the route, retargets)."""
+        messages (every tenth of the route, retargets, recoveries)."""
         self._say = progress
         return run_episode(self)
 
     # ---- hooks -----------------------------------------------------------------------------
     def initialize_episode(self) -> None:
-        """Fresh records and counters; the rover's first route (the plan); the deployment
-        panorama; the first observation."""
+        """Fresh records and counters; the rover's first route (the plan); the scans at the
+        LZ; the first observation."""
         cfg = self.cfg
         w = self.world
         self._t_wall0 = time.perf_counter()
@@ -257,8 +278,10 @@ class Mission:
                              + STEPLOG_EXTRA_ROWS)
         self.rays = RayLog()
         self.replans: list[Replan] = []
+        ground = np.atleast_1d(self.terrain.terrain_height_m(self.rocks.x_m, self.rocks.y_m))
         self.ledger = RockLedger(self.rocks, self.rock_hidden, self.rock_placed,
-                                 self.rock_on_route, cfg.sensor.range_m)
+                                 self.rock_on_route, cfg.sensor.range_m, ground,
+                                 cfg.sensor.view_class)
         self.time_limit_s = cfg.time_factor * self.nominal_drive_s() + cfg.time_extra_s
         self._planned_m = float(self.inputs.planned_length_m)
         self._goal = self.route0[-1]
@@ -267,7 +290,8 @@ class Mission:
         self.n_ctrl = self.n_scan = 0
         self._next_report = PROGRESS_EVERY
         self._cmd = (0.0, 0.0, 0.0)  # the last command: v (m/s), omega (rad/s), cross-track (m)
-        self._scale = 1.0  # speed factor near detections, refreshed at each scan
+        self._scale = 1.0  # speed factor near hazards, refreshed at each scan
+        self._route_checked = -1  # the scan whose route check last vetoed a cell
         x, y, z, yaw, _, _ = self._rover.state()
         self._last_xyz = (x, y, z)
         self._anchor = (x, y, w.time_s)  # where and when progress is measured from (stuck)
@@ -279,16 +303,17 @@ class Mission:
         self._scan_turn_rad = (math.radians(cfg.scan_every_deg) if cfg.scan_every_deg > 0
                                else math.inf)
         self._tip_rad = math.radians(cfg.tip_deg)
-        if cfg.sensing and cfg.panorama_scans > 0:
-            # Deployment panorama: before its first move the rover pans its hazard camera all
-            # the way round (as rovers image their surroundings after egress), so a rock beside
-            # it at the LZ is on its map before a turn in place swings a corner into it.
-            for k in range(cfg.panorama_scans):
-                self._scan(w.time_s, x, y, 2.0 * math.pi * k / cfg.panorama_scans)
+        if cfg.sensing:
+            # Before its first move the rover images where it stands: the ground under it is
+            # known (it stands there), the front pair sees ahead and the rear pair behind.
+            self.perception.stand(x, y, yaw)
+            for cam in ("front", "rear") if cfg.lz_rear_scan else ("front",):
+                self._scan(w.time_s, x, y, cam)
         self._observe()
 
     def should_terminate(self) -> Verdict | None:
-        """The stop rules, in order (``sim.stop_rules``)."""
+        """The stop rules, in order (``sim.stop_rules``); a stall starts a recovery while
+        any is left."""
         t, x, y, _yaw, tilt, dgoal = self._now
         rv = self._rover
         if rv.touching_rock():
@@ -317,42 +342,64 @@ class Mission:
         else:
             v = stop_rules.stuck(moved, t - at, cfg.stuck_move_m, cfg.stuck_s, xy, t)
             if v is not None:
-                return v
+                if cfg.sensing and self._start_recovery(t, x, y, "no progress"):
+                    return None
+                return self._after_recoveries(v)
         return stop_rules.time_limit(t - self._t0, self.time_limit_s, cfg.time_factor, xy, t)
 
     def before_step(self) -> Verdict | None:
-        """Sensing and replanning, then the follower's command to the wheels."""
+        """Sensing and planning, then the checked command to the wheels."""
         t, x, y, yaw, _tilt, dgoal = self._now
         cfg = self.cfg
         if self.odometer_m >= self._next_report * self._planned_m:
             self._progress(t, dgoal)
-        scanned = False
-        why = ""
-        if cfg.sensing:
-            sx, sy, syaw, sctrl = self._scan_at
-            scanned = (self.n_ctrl - sctrl >= cfg.sensor_every
-                       or math.hypot(x - sx, y - sy) >= self._scan_m
-                       or abs(_wrap(yaw - syaw)) >= self._scan_turn_rad)
-            conflict, pts = _NO_CELLS, _NO_POINTS
-            if scanned:
-                self._scan_at = (x, y, yaw, self.n_ctrl)
-                pts = self._scan(t, x, y)
-                conflict = self.perception.route_conflict(self._follower.progress_m)
-                if len(conflict):
-                    why = "detection"
-            if not why and abs(self._cmd[2]) > cfg.off_route_m:
-                why = "off_route"
-            if why:
-                verdict = self._replan(t, x, y, why, conflict, pts)
-                if verdict is not None:
-                    return verdict
-            if scanned:
-                # Near-obstacle slow-down, refreshed at the sensor rate (cheap enough there).
-                self._scale = (cfg.near_obstacle_scale if self.perception.near_detection(
-                    (x, y), cfg.near_obstacle_m) else 1.0)
-        cmd = self._follower.command(x, y, yaw, self._scale)
-        self._cmd = (cmd.v_m_s, cmd.omega_rad_s, cmd.cross_track_m)
-        self._rover.drive(cmd.v_m_s, cmd.omega_rad_s)  # also bounds the wheel servos' windup
+        fol, per = self._follower, self.perception
+        if not cfg.sensing:
+            cmd = fol.command(x, y, yaw, self._scale)
+            self._cmd = (cmd.v_m_s, cmd.omega_rad_s, cmd.cross_track_m)
+            self._rover.drive(cmd.v_m_s, cmd.omega_rad_s)
+            return None
+        if self.recovery.active:
+            return self._recover(t, x, y, yaw)
+        sx, sy, syaw, sctrl = self._scan_at
+        scanned = (self.n_ctrl - sctrl >= cfg.sensor_every
+                   or math.hypot(x - sx, y - sy) >= self._scan_m
+                   or abs(_wrap(yaw - syaw)) >= self._scan_turn_rad)
+        conflict, pts, why = _NO_CELLS, _NO_POINTS, ""
+        if scanned:
+            self._scan_at = (x, y, yaw, self.n_ctrl)
+            per.stand(x, y, yaw)
+            pts = self._scan(t, x, y, "front")
+            conflict = per.route_conflict(fol.progress_m)
+            if len(conflict):
+                why = "detection"
+            elif self._route_blocked(x, y):
+                why, conflict = "footprint", per.route_conflict(fol.progress_m)
+        if not why and abs(self._cmd[2]) > cfg.off_route_m:
+            why = "off_route"
+        if why:
+            verdict = self._replan(t, x, y, why, conflict, pts)
+            if verdict is not None or self.recovery.active:
+                return verdict
+        if scanned:
+            # Near-hazard slow-down, refreshed at the sensor rate (cheap enough there).
+            self._scale = (cfg.near_obstacle_scale if per.near_detection(
+                (x, y), cfg.near_obstacle_m) else 1.0)
+        cmd = fol.command(x, y, yaw, self._scale)
+        tx, ty = cmd.target_xy
+        fc = cfg.follower
+        mot = per.motion.filter(x, y, yaw, cmd.v_m_s, cmd.omega_rad_s, cmd.turning_in_place,
+                                _wrap(math.atan2(ty - y, tx - x) - yaw), fc.v_max_m_s,
+                                fc.omega_max_rad_s, fol.cost_to_go)
+        if mot.mode == "blocked":
+            self._rover.hold()
+            self._cmd = (0.0, 0.0, cmd.cross_track_m)
+            if self._start_recovery(t, x, y, f"no clear motion ({mot.status})"):
+                return None
+            return self._after_recoveries(stop_rules.no_route(False, len(per.goal_sites_rc),
+                                                              (x, y), t))
+        self._cmd = (mot.v_m_s, mot.omega_rad_s, cmd.cross_track_m)
+        self._rover.drive(mot.v_m_s, mot.omega_rad_s)  # also bounds the wheel servos' windup
         return None
 
     def after_step(self) -> None:
@@ -374,6 +421,7 @@ class Mission:
         covered = corridor_covers_track(self.steps.x_m, self.steps.y_m, self.route0,
                                         cfg.corridor_m,
                                         reach_m(cfg.sensor.range_m, g["half_diagonal_m"]))
+        lm = per.local
         report = SimReport(
             verdict=verdict.name, passed=passed,
             reason=verdict_reason(verdict.reason, reached, passed, odo, req), odometer_m=odo,
@@ -395,6 +443,11 @@ class Mission:
                 len(self.routes), per.cells_blocked_by_detection, per.points_ingested,
                 per.goal_moves, per.goal_retargets, goal, self.route0[-1], len(per.goal_sites_rc),
                 (p.x, p.y), self.time_limit_s),
+            contacts=led.visibility_section(),
+            recovery={**self.recovery.summary(), "motions": dict(per.motion.counts),
+                      "vetoed_cells": per.map.vetoed,
+                      "local_map": {"cell_m": lm.cell_m, "side_cells": lm.n,
+                                    "points": lm.points_total, "recentred": lm.shifts}},
         )
         return MissionResult(report, self.steps, self.rays, self.routes, self.rocks,
                              self.rock_hidden, self.rock_placed, self.rock_on_route, self.terrain)
@@ -424,26 +477,85 @@ class Mission:
         self._box = self.worlds.box
         self.sensor = self.world.hazard_sensor(self.cfg.sensor)
 
-    def _scan(self, t: float, x: float, y: float, pan_rad: float = 0.0) -> np.ndarray:
-        """One scan: obstacle points into the rover's map, rays and first detections into the
-        records. Returns the obstacle points."""
+    def _scan(self, t: float, x: float, y: float, camera: str) -> np.ndarray:
+        """One scan of a hazcam pair: every point into the rover's maps, rays and the truth
+        attribution into the records. Returns the points above the obstacle threshold."""
         cfg = self.cfg
-        scan = self.sensor.scan(pan_rad=pan_rad)
+        scan = self.sensor.scan(camera)
         self.n_scan += 1
-        above = scan.hit & (scan.height_above_ground_m > cfg.obstacle_height_m)
-        pts = scan.points_m[above]
-        self.perception.ingest(pts)
+        self.perception.sense(scan.points_m, (x, y))
+        above = scan.hit & (scan.height_above_ground_m > cfg.local_map.step_max_m)
         k = cfg.ray_log_every
         if k == 1 or self.n_scan % k == 1:  # scans 1, k + 1, 2k + 1, ...
-            self.rays.add(t, scan.origin_m, scan.points_m)
+            self.rays.add(t, scan.origin_m, scan.points_m[self._ray_pick])
         if self.worlds.n_rocks:
-            self.ledger.scanned(t, x, y, self.worlds.geom_rock[scan.geom_id[above & scan.is_rock]])
-        return pts
+            led, gr = self.ledger, self.worlds.geom_rock
+            led.scanned(t, x, y, gr[scan.geom_id[above & scan.is_rock]])
+            led.hit(t, gr[scan.geom_id[scan.is_rock]])
+            led.viewed(scan.origin_m, scan.cam_rot)
+        return scan.points_m[above]
+
+    def _route_blocked(self, x: float, y: float) -> bool:
+        """The route ahead checked with the footprint on the local map (once per scan): where
+        an obstacle or too steep ground stops it, the global cell there is vetoed. True if a
+        cell was."""
+        lp = self.perception.motion.config
+        poses = self._follower.poses_ahead(lp.fan_m, lp.ds_m)
+        if not len(poses):
+            return False
+        i, status = self.perception.motion.check_poses(poses)
+        if i < 0 or status not in ("obstacle", "too_steep"):
+            return False
+        return len(self.perception.veto(poses[i:i + 1, :2])) > 0
+
+    def _start_recovery(self, t: float, x: float, y: float, why: str) -> bool:
+        """Begin a back-off and re-scan; False when none is left."""
+        if not self.recovery.start(t, x, y, why):
+            return False
+        self._message(f"  recovery {len(self.recovery.records)} of "
+                      f"{self.recovery.config.max_attempts} at ({x:.1f}, {y:.1f}) m: {why}")
+        self._scan_at = (x, y, self._now[3], self.n_ctrl)
+        return True
+
+    def _after_recoveries(self, verdict: Verdict) -> Verdict:
+        n = len(self.recovery.records)
+        if not n:
+            return verdict
+        return Verdict(verdict.name, f"{verdict.reason} (after {n} back-off recoveries)",
+                       verdict.where_xy_m, verdict.t_s, verdict.site_xy_m)
+
+    def _recover(self, t: float, x: float, y: float, yaw: float) -> Verdict | None:
+        """One control step of a recovery: back straight up while the footprint is clear
+        behind (scanning with the rear pair as it goes), then scan with both pairs, lift
+        the vetoes and replan."""
+        rec, per = self.recovery, self.perception
+        if rec.phase == "backoff":
+            clear = per.motion.backoff_clear_m(x, y, yaw)
+            v = rec.step(t, x, y, clear)
+            if rec.phase == "backoff":
+                sx, sy, _, _ = self._scan_at
+                if math.hypot(x - sx, y - sy) >= self._scan_m:
+                    self._scan_at = (x, y, yaw, self.n_ctrl)
+                    per.stand(x, y, yaw)
+                    self._scan(t, x, y, "rear")
+                self._cmd = (v, 0.0, self._cmd[2])
+                self._rover.drive(v, 0.0)
+                return None
+        self._rover.hold()
+        self._cmd = (0.0, 0.0, self._cmd[2])
+        per.stand(x, y, yaw)
+        for cam in ("front", "rear"):
+            self._scan(t, x, y, cam)
+        self._scan_at = (x, y, yaw, self.n_ctrl)
+        per.clear_vetoes()
+        rec.finish()
+        self._anchor = (x, y, t)
+        return self._replan(t, x, y, "recovery", _NO_CELLS, _NO_POINTS)
 
     def _replan(self, t: float, x: float, y: float, why: str, conflict: np.ndarray,
                 pts: np.ndarray) -> Verdict | None:
-        """Replan from (x, y); retarget when the goal is cut off; follow the new route. A
-        verdict when no route is left."""
+        """Replan from (x, y); retarget when the goal is cut off; follow the new route. With
+        no route: a recovery while any is left, else a verdict."""
         per, fol = self.perception, self._follower
         old_rem = fol.length_m - fol.progress_m
         res = per.replan((x, y))
@@ -462,7 +574,9 @@ class Mission:
                           f"from the planned goal")
         verdict = stop_rules.no_route(res.ok, len(per.goal_sites_rc), (x, y), t)
         if verdict is not None:
-            return verdict
+            if self._start_recovery(t, x, y, "no route"):
+                return None
+            return self._after_recoveries(verdict)
         self._goal = per.goal_point_m
         fol.set_path(res.polyline_xy_m, x, y)
         per.set_route(res.polyline_xy_m)

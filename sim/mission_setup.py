@@ -1,9 +1,9 @@
 """Setup of a simulated mission, stage by stage (``sim.episode.Mission`` runs them in order):
 
-- ``crop_region``: the mission region, the bounding box of the waypoints plus a margin on the
-  plan grid: the rover's map frame, and the truth elevation there at the scene's cell size
-  (decimated if finer than the wheel radius: finer cells stall the rover, NOTES) as the
-  arena's terrain patch;
+- ``crop_region``: the mission region, the bounding box of the waypoints and of every rim goal
+  site plus a margin on the plan grid: the rover's map frame, and the truth elevation there
+  at the scene's cell size (decimated if finer than the wheel radius: finer cells stall the
+  rover, NOTES) as the arena's terrain patch;
 - ``arena_rocks``: every truth rock in the crop taller than the rover's ground clearance,
   kept within ``corridor_m / 2`` of the planned route, less those under the rover at the LZ
   (the lander's site), plus the hidden rocks put on the route (``sim.hidden_rocks``); with
@@ -72,10 +72,13 @@ class MissionRegion:
 
 
 def crop_region(inputs: MissionInputs, margin_m: float, wheel_radius_m: float) -> MissionRegion:
-    """The bounding box of the waypoints plus ``margin_m`` on the plan grid (see module doc)."""
+    """The bounding box of the waypoints and every rim goal site plus ``margin_m`` on the plan
+    grid (see module doc): a rover whose goal is cut off can retarget to any site of the rim."""
     frame = inputs.frame
     mpp = float(frame.mpp)
-    px = frame.m_to_px(inputs.waypoints_m)
+    pts = inputs.waypoints_m if inputs.rim_goals_m is None else np.vstack(
+        [inputs.waypoints_m, inputs.rim_goals_m])
+    px = frame.m_to_px(pts)
     pad = margin_m / mpp
     c0 = max(math.floor(px[:, 0].min() - pad), 0)
     c1 = min(math.ceil(px[:, 0].max() + pad) + 1, frame.cols)

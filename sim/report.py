@@ -143,6 +143,10 @@ class Detection:
 
 @dataclass
 class Collision:
+    """A rover-rock contact. ``visibility``: what the cameras had of the rock before it
+    (``RockLedger.visibility``): ``seen``, ``under_threshold``, ``occluded``, ``blind_zone``,
+    ``outside_fov``."""
+
     t_s: float
     rock: int
     x_m: float
@@ -152,6 +156,21 @@ class Collision:
     hidden: bool
     detected_before: bool
     rover_xy_m: list[float]
+    visibility: str = ""
+
+
+# Why a rock the rover touched was, or was not, on its map (RockLedger.visibility): the first
+# that applies. The first three had the rock in the field of view in at least one scan.
+VISIBILITY = ("seen", "under_threshold", "occluded", "blind_zone", "outside_fov")
+VISIBILITY_NOTES = {
+    "seen": "a ray hit it above the obstacle threshold before contact",
+    "under_threshold": "rays hit it, but never above the obstacle threshold",
+    "occluded": "in the field of view and range in a scan, but no ray reached it (terrain or "
+                "another rock in front, or between the rays)",
+    "blind_zone": "across the view but only ever nearer than the minimum range or below the "
+                  "lowest ray (the near field beside and under the chassis)",
+    "outside_fov": "never in the field of view within range (beside or behind the view)",
+}
 
 
 def _clean(v: Any) -> Any:
@@ -196,6 +215,11 @@ class SimReport:
     arena: dict[str, Any]
     seed: int
     extra: dict[str, Any] = field(default_factory=dict)
+    # Rocks touched by what the cameras had of them (RockLedger.visibility_section).
+    contacts: dict[str, Any] = field(default_factory=dict)
+    # Back-off and re-scan recoveries (planner.onboard.recovery) and the local planner's
+    # motions by mode.
+    recovery: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -256,13 +280,20 @@ class RockLedger:
     (``Collision``). ``hidden``, ``placed``, ``on_route``: per-rock flags."""
 
     def __init__(self, rocks: Rocks, hidden: np.ndarray, placed: np.ndarray,
-                 on_route: np.ndarray, range_m: float) -> None:
+                 on_route: np.ndarray, range_m: float, ground_z_m: np.ndarray | None = None,
+                 view_class: Any = None) -> None:
         self.rocks = rocks
         self.hidden, self.placed, self.on_route = hidden, placed, on_route
         self.range_m = float(range_m)
         self.first_met = np.full(len(rocks), np.nan)
         self.first_det = np.full(len(rocks), np.nan)
+        self.first_hit = np.full(len(rocks), np.nan)  # any ray hit, above the threshold or not
+        # Best view class so far (0 in view, 1 blind zone, 2 outside; 3: never within range).
+        self.best_view = np.full(len(rocks), 3, dtype=np.int8)
         self._radius = rocks.diameter_m / 2.0
+        self._ground = (np.zeros(len(rocks)) if ground_z_m is None
+                        else np.asarray(ground_z_m, dtype=np.float64))
+        self._view_class = view_class
         self.detections: list[Detection] = []
         self.collisions: list[Collision] = []
 
@@ -281,16 +312,75 @@ class RockLedger:
                     float(r.height_m[i]), float(max(d[i], 0.0)), [x_m, y_m],
                     bool(self.hidden[i]), bool(self.placed[i]), bool(self.on_route[i])))
 
+    def hit(self, t_s: float, rock_ids: np.ndarray) -> None:
+        """Rays of a scan at ``t_s`` hit rocks ``rock_ids`` (indices; -1 ignored), at any
+        height."""
+        ids = np.unique(rock_ids)
+        ids = ids[ids >= 0]
+        fresh = ids[np.isnan(self.first_hit[ids])]
+        self.first_hit[fresh] = t_s
+
+    def viewed(self, cam_xyz_m: np.ndarray, cam_rot: np.ndarray) -> None:
+        """A scan by a camera at ``cam_xyz_m`` (rotation ``cam_rot``): where each rock within
+        range stood in its view (``view_class``, the sensor's), the best kept per rock. A rock
+        is judged by its top and by the point of its flank facing the camera at half its
+        height."""
+        if self._view_class is None or not len(self.rocks):
+            return
+        r = self.rocks
+        dx, dy = r.x_m - cam_xyz_m[0], r.y_m - cam_xyz_m[1]
+        dist = np.hypot(dx, dy)
+        # Rocks already in view once need no more looking at.
+        near = np.flatnonzero((dist - self._radius <= self.range_m) & (self.best_view > 0))
+        if not len(near):
+            return
+        d = np.maximum(dist[near], 1e-9)
+        k = len(near)
+        pts = np.empty((2 * k, 3))
+        pts[:k, 0], pts[:k, 1] = r.x_m[near], r.y_m[near]
+        pts[:k, 2] = self._ground[near] + r.height_m[near]
+        pts[k:, 0] = r.x_m[near] - dx[near] / d * self._radius[near]
+        pts[k:, 1] = r.y_m[near] - dy[near] / d * self._radius[near]
+        pts[k:, 2] = self._ground[near] + 0.5 * r.height_m[near]
+        cls = self._view_class(cam_xyz_m, cam_rot, pts)
+        self.best_view[near] = np.minimum(self.best_view[near], np.minimum(cls[:k], cls[k:]))
+
+    def visibility(self, i: int) -> str:
+        """What the cameras had of rock ``i`` so far (see ``VISIBILITY``)."""
+        if np.isfinite(self.first_det[i]):
+            return "seen"
+        if np.isfinite(self.first_hit[i]):
+            return "under_threshold"
+        return ("occluded", "blind_zone", "outside_fov", "outside_fov")[int(self.best_view[i])]
+
     def touched(self, t_s: float, x_m: float, y_m: float,
                 rock_ids: list[int]) -> list[Collision]:
         """Record contacts with rocks ``rock_ids`` (indices) now; returns the new records."""
         r = self.rocks
         new = [Collision(t_s, i, float(r.x_m[i]), float(r.y_m[i]), float(r.diameter_m[i]),
                          float(r.height_m[i]), bool(self.hidden[i]),
-                         bool(np.isfinite(self.first_det[i])), [x_m, y_m])
+                         bool(np.isfinite(self.first_det[i])), [x_m, y_m], self.visibility(i))
                for i in rock_ids]
         self.collisions.extend(new)
         return new
+
+    def visibility_section(self) -> dict[str, Any]:
+        """``report.contacts_by_visibility``: the rocks touched by what the cameras had of
+        them before contact (``VISIBILITY``), and how many of them were in the field of view
+        in at least one scan."""
+        by = {k: 0 for k in VISIBILITY}
+        for c in self.collisions:
+            by[c.visibility or self.visibility(c.rock)] += 1
+        # Hidden on-route rocks that came within range but were never detected, and why.
+        met = dict.fromkeys(VISIBILITY[1:], 0)
+        for i in np.flatnonzero(self.hidden & self.on_route & np.isfinite(self.first_met)
+                                & ~np.isfinite(self.first_det)):
+            met[self.visibility(int(i))] += 1
+        return {"by_visibility": by,
+                "in_view_before_contact": by["seen"] + by["under_threshold"] + by["occluded"],
+                "never_seen": sum(by.values()) - by["seen"],
+                "hidden_met_never_seen": met,
+                "definitions": VISIBILITY_NOTES}
 
     def hidden_section(self, placed_arc_m: np.ndarray, goal_reached: bool,
                        final_dist_to_goal_m: float, goal_xy_m: np.ndarray) -> dict[str, Any]:

@@ -1,21 +1,39 @@
-"""Forward hazard sensor: a fan of rays from the rover's ``hazard_mount`` site against the
-simulated world (a stand-in for stereo hazcams or a scanning lidar).
+"""Hazard cameras: a body-fixed stereo pair at the front of the chassis (and one at the rear),
+read as the 3-D points their stereo range image gives, cast against the simulated world.
 
-How it reads the world, and why two casts:
-- Rocks: ``mujoco.mj_multiRay`` against geom group 3 only (the rocks), heightfield and rover
-  excluded by group, ``cutoff = range_m``. Cheap, because rocks are simple geoms.
-- Terrain: MuJoCo ray casts against a large heightfield are very slow for near-horizontal rays,
-  and ``cutoff`` does not bound them (NOTES: 64 rays ~1 s on 2500^2). So the ground hit is a
-  line-of-sight march over the compiled model's own heightfield data (``HeightfieldView``),
-  sampled every half cell (at most 0.25 m) up to ``range_m`` and refined by bisection
-  (numba, cache=True: the first call in a fresh process compiles it, ~1 s).
-- Each ray reports the nearer of the two. A hill between the sensor and a rock is hit first,
-  so the rock is hidden; nothing beyond ``range_m`` is reported. The sensor never reads the
-  arena's rock list, only what the rays hit.
+The pair is MER's Hazcams (Maki et al. 2003, "Mars Exploration Rover engineering cameras",
+JGR 108(E12) 8071): a 124 deg square field of view (an f-theta fisheye), 2.1 mrad a pixel, a
+10 cm stereo baseline, the front pair about 0.5 m above the ground with its boresight 45 deg
+below the horizon, and stereo coverage of about 3 x 4 m of terrain in front of the rover
+(their rear pair looks back the same way). The mount (position and boresight) is the site
+``hazcam_front`` / ``hazcam_rear`` of ``models/rover.xml``: 0.52 m above flat ground at the
+chassis front edge, pitched 45 deg down. What the config adds:
 
-``scan(ground="mujoco")`` casts everything with ``mj_multiRay`` instead (exact against
-MuJoCo's triangulated heightfield; use only for steep rays or small terrains); the tests use
-it to check the march against MuJoCo.
+- ``range_m`` 5 m: a 10 cm baseline at 2.1 mrad/px and a quarter-pixel disparity error ranges
+  to ``0.0053 z^2`` m, 13 cm at 5 m: beyond that a 0.18 m rock (the rover's clearance) is not
+  told from the ground; GESTALT maps likewise stop a few metres out;
+- ``min_range_m`` 0.3 m: nearer, the two views do not overlap enough to match;
+- ``lowest_deg`` -80: rays steeper than this look back under the camera, at the rover's own
+  deck and front wheels;
+- the near-field blind zone follows: the ground beside and under the chassis is outside the
+  view, so what the rover drives over was mapped from further back, by earlier scans.
+
+A stereo range image has a point per pixel; the sensor keeps a subsample of it, about every
+``ground_step_m`` on flat ground both along and across the view (rows at equal ground distance,
+more rays across the far rows), plus a few rows above the furthest ground row for tall faces.
+
+How it reads the world (the rays never read any truth list, only the compiled model):
+- Rocks: the rock geoms (group 3, half-buried ellipsoids) of the compiled model, intersected
+  in closed form in one compiled pass over the rocks within reach (numba). ``mj_multiRay``
+  does the same per geom but cost 1.4 us a ray with 80 rock geoms (1.3 ms a scan of 900 rays
+  on this machine), more than the rest of a scan together; ``scan(ground="mujoco")`` casts
+  with MuJoCo instead, and the tests check the two agree.
+- Terrain: line of sight over the compiled model's own heightfield data (``HeightfieldView``),
+  exact for its bilinear surface: each ray visits the cells it crosses and solves a quadratic
+  in each (numba). MuJoCo ray casts against a large heightfield are very slow for
+  near-horizontal rays.
+- Each ray reports the nearer hit. A hill or a rock in front of another rock hides it
+  (occlusion); a hit nearer than ``min_range_m`` or beyond ``range_m`` gives no point.
 
 Units: m, rad (``_deg`` where named); points in the site frame (= MuJoCo world frame).
 """
@@ -33,7 +51,11 @@ from planner.core.errors import InputError
 from sim.arena import GROUP_ROCKS, GROUP_TERRAIN, HeightfieldView
 from sim.rover import Rover
 
-MOUNT_SITE = "hazard_mount"
+CAMERA_SITES = {"front": "hazcam_front", "rear": "hazcam_rear"}
+VIEW_IN, VIEW_BLIND, VIEW_OUT = 0, 1, 2  # HazardSensorConfig.view_class
+# Rows of rays above the furthest ground row (deg above it): faces of rocks at the far edge of
+# the range stand up into them.
+HIGH_ROWS_DEG = (0.75, 1.5, 2.5, 4.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -51,70 +73,173 @@ def _height(elev: np.ndarray, x0: float, y0: float, mpp: float, x: float, y: flo
     return top * (1.0 - fr) + bot * fr
 
 
+@numba.njit(cache=True, inline="always")
+def _first_root(a0: float, a1: float, a2: float, lo: float, hi: float) -> float:
+    """Least t in [lo, hi] where a0 + a1 t + a2 t^2 <= 0, given it is > 0 at lo; inf if
+    none."""
+    if abs(a2) < 1e-12:
+        if a1 >= 0.0:
+            return np.inf
+        t = -a0 / a1
+        return t if t <= hi else np.inf
+    disc = a1 * a1 - 4.0 * a2 * a0
+    if disc < 0.0:
+        return np.inf
+    q = math.sqrt(disc)
+    t1 = (-a1 - q) / (2.0 * a2)
+    t2 = (-a1 + q) / (2.0 * a2)
+    if t1 > t2:
+        t1, t2 = t2, t1
+    for t in (t1, t2):
+        if lo <= t <= hi:
+            return t
+    return np.inf
+
+
 @numba.njit(cache=True)
 def _march(origin: np.ndarray, dirs: np.ndarray, elev: np.ndarray, x0: float, y0: float,
-           mpp: float, step: float, range_m: float) -> np.ndarray:
-    """Distance along each ray to its first crossing below the heightfield surface, found by
-    stepping ``step`` metres and bisecting the bracketing step; inf if none within
-    ``range_m`` or if the ray leaves the heightfield first."""
+           mpp: float, range_m: float) -> np.ndarray:
+    """Distance along each ray to its first crossing below the bilinear heightfield surface
+    (what ``_height`` evaluates), within ``range_m``; inf if none, or if the ray leaves the
+    heightfield first. Exact: the ray visits the cells it crosses (Amanatides & Woo 1987)
+    and, in each, the height under it is a quadratic in the distance along it."""
     h, w = elev.shape
-    x1 = x0 + (w - 1) * mpp
-    y1 = y0 - (h - 1) * mpp
     n = dirs.shape[0]
     out = np.full(n, np.inf)
+    col0 = (origin[0] - x0) / mpp
+    row0 = (y0 - origin[1]) / mpp
+    oz = origin[2]
     for i in range(n):
         dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
-        lo = 0.0
-        s = 0.0
-        while s < range_m:
-            s = min(s + step, range_m)
-            x = origin[0] + s * dx
-            y = origin[1] + s * dy
-            if x < x0 or x > x1 or y > y0 or y < y1:
+        dc = dx / mpp  # cells per metre along the ray
+        dr = -dy / mpp
+        if not (0.0 <= col0 <= w - 1.0 and 0.0 <= row0 <= h - 1.0):
+            continue
+        c = min(int(col0), w - 2)
+        r = min(int(row0), h - 2)
+        step_c = 1 if dc > 0 else -1
+        step_r = 1 if dr > 0 else -1
+        # Distance along the ray to the next column / row boundary, and between boundaries.
+        if dc != 0.0:
+            tn_c = ((c + (1 if dc > 0 else 0)) - col0) / dc
+            dt_c = abs(1.0 / dc)
+        else:
+            tn_c = np.inf
+            dt_c = np.inf
+        if dr != 0.0:
+            tn_r = ((r + (1 if dr > 0 else 0)) - row0) / dr
+            dt_r = abs(1.0 / dr)
+        else:
+            tn_r = np.inf
+            dt_r = np.inf
+        t_in = 0.0
+        while t_in < range_m:
+            t_out = min(tn_c, tn_r, range_m)
+            z00 = elev[r, c]
+            z01 = elev[r, c + 1]
+            z10 = elev[r + 1, c]
+            z11 = elev[r + 1, c + 1]
+            b = z01 - z00
+            cc = z10 - z00
+            d = z00 - z01 - z10 + z11
+            fc0 = col0 - c
+            fr0 = row0 - r
+            h0 = z00 + b * fc0 + cc * fr0 + d * fc0 * fr0
+            h1 = b * dc + cc * dr + d * (fc0 * dr + fr0 * dc)
+            h2 = d * dc * dr
+            # Ray height above the surface: (oz - h0) + (dz - h1) t - h2 t^2.
+            a0 = oz - h0
+            a1 = dz - h1
+            a2 = -h2
+            if a0 + a1 * t_in + a2 * t_in * t_in <= 0.0:
+                out[i] = t_in
                 break
-            if origin[2] + s * dz <= _height(elev, x0, y0, mpp, x, y):
-                hi = s
-                # Bisection: 10 halvings of <= 0.25 m -> 0.2 mm.
-                for _ in range(10):
-                    mid = 0.5 * (lo + hi)
-                    if origin[2] + mid * dz <= _height(elev, x0, y0, mpp, origin[0] + mid * dx,
-                                                       origin[1] + mid * dy):
-                        hi = mid
-                    else:
-                        lo = mid
-                out[i] = 0.5 * (lo + hi)
+            t = _first_root(a0, a1, a2, t_in, t_out)
+            if t < np.inf:
+                out[i] = t
                 break
-            lo = s
+            if t_out >= range_m:
+                break
+            if tn_c < tn_r:
+                c += step_c
+                tn_c += dt_c
+                if c < 0 or c > w - 2:
+                    break
+            else:
+                r += step_r
+                tn_r += dt_r
+                if r < 0 or r > h - 2:
+                    break
+            t_in = t_out
     return out
 
 
 @numba.njit(cache=True)
-def _resolve(origin: np.ndarray, dirs: np.ndarray, raw_dist: np.ndarray, raw_gid: np.ndarray,
-             d_ground: np.ndarray, terrain_gid: int, range_m: float, elev: np.ndarray,
-             x0: float, y0: float, mpp: float, rock_flag: np.ndarray
+def _cast_ellipsoids(origin: np.ndarray, dirs: np.ndarray, centres: np.ndarray,
+                     rot: np.ndarray, semi: np.ndarray, near: np.ndarray, range_m: float,
+                     dist: np.ndarray, which: np.ndarray) -> None:
+    """Nearest intersection (within ``range_m``) of each ray with the ellipsoids ``near``
+    (indices into ``centres`` (m, 3), ``rot`` (m, 9) row-major body-to-world, ``semi`` (m, 3)
+    semi-axes): writes ``dist`` (inf: none) and ``which`` (the ellipsoid's index, -1)."""
+    n = dirs.shape[0]
+    for i in range(n):
+        dist[i] = np.inf
+        which[i] = -1
+    for k in range(near.shape[0]):
+        j = near[k]
+        r = rot[j]
+        ox = origin[0] - centres[j, 0]
+        oy = origin[1] - centres[j, 1]
+        oz = origin[2] - centres[j, 2]
+        # Ray origin in the ellipsoid's frame, scaled to the unit sphere (R^T v / semi).
+        lx = (r[0] * ox + r[3] * oy + r[6] * oz) / semi[j, 0]
+        ly = (r[1] * ox + r[4] * oy + r[7] * oz) / semi[j, 1]
+        lz = (r[2] * ox + r[5] * oy + r[8] * oz) / semi[j, 2]
+        c = lx * lx + ly * ly + lz * lz - 1.0
+        for i in range(n):
+            dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
+            ux = (r[0] * dx + r[3] * dy + r[6] * dz) / semi[j, 0]
+            uy = (r[1] * dx + r[4] * dy + r[7] * dz) / semi[j, 1]
+            uz = (r[2] * dx + r[5] * dy + r[8] * dz) / semi[j, 2]
+            a = ux * ux + uy * uy + uz * uz
+            b = lx * ux + ly * uy + lz * uz
+            disc = b * b - a * c
+            if disc < 0.0:
+                continue
+            t = (-b - math.sqrt(disc)) / a
+            if t < 0.0:  # origin inside (never for a camera): the far root
+                t = (-b + math.sqrt(disc)) / a
+            if 0.0 <= t < dist[i] and t <= range_m:
+                dist[i] = t
+                which[i] = j
+
+
+@numba.njit(cache=True)
+def _resolve(origin: np.ndarray, dirs: np.ndarray, d_rock: np.ndarray, g_rock: np.ndarray,
+             d_ground: np.ndarray, terrain_gid: int, min_range_m: float, elev: np.ndarray,
+             x0: float, y0: float, mpp: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per ray, the nearer of the MuJoCo cast (``raw_dist``/``raw_gid`` as ``mj_multiRay``
-    left them: -1 = no hit; beyond ``range_m`` = no hit) and the ground march ``d_ground``
-    (inf = none; the terrain geom id is ``terrain_gid``). Returns distance (inf: no hit),
-    geom id (-1), hit point (NaN), height of the hit above the ground under it (NaN) and
-    whether the hit geom is a rock (``rock_flag[geom]``). One compiled pass: the numpy
-    version of this bookkeeping cost more than the two casts together."""
+    """Per ray, the nearer of the rock cast (``d_rock``, geom ``g_rock``, -1 none) and the
+    ground march ``d_ground`` (inf none; geom ``terrain_gid``). Returns distance, geom id,
+    point, height of the point above the ground under it, and whether the ray was blocked
+    nearer than ``min_range_m`` (no point then: distance inf, geom -1, NaN)."""
     n = dirs.shape[0]
     dist = np.full(n, np.inf)
     gid = np.full(n, -1, dtype=np.int32)
     pts = np.full((n, 3), np.nan)
     above = np.full(n, np.nan)
-    is_rock = np.zeros(n, dtype=np.bool_)
+    too_near = np.zeros(n, dtype=np.bool_)
     for i in range(n):
-        dr = raw_dist[i] if raw_gid[i] >= 0 and raw_dist[i] <= range_m else np.inf
+        dr = d_rock[i]
         dg = d_ground[i]
         if dr < dg:
-            d, g = dr, raw_gid[i]
+            d, g = dr, g_rock[i]
         elif np.isfinite(dg):
             d, g = dg, terrain_gid
         else:
             continue
-        if not np.isfinite(d):
+        if d < min_range_m:
+            too_near[i] = True
             continue
         dist[i] = d
         gid[i] = g
@@ -123,60 +248,114 @@ def _resolve(origin: np.ndarray, dirs: np.ndarray, raw_dist: np.ndarray, raw_gid
         pz = origin[2] + d * dirs[i, 2]
         pts[i, 0], pts[i, 1], pts[i, 2] = px, py, pz
         above[i] = pz - _height(elev, x0, y0, mpp, px, py)
-        is_rock[i] = rock_flag[g]
-    return dist, gid, pts, above, is_rock
+    return dist, gid, pts, above, too_near
+
+
+def _fisheye_uv(dirs_cam: np.ndarray) -> np.ndarray:
+    """f-theta image angles ``(u, v)`` (rad) of camera-frame directions (x boresight, y left,
+    z up): the angle off the boresight split along the image axes."""
+    x, y, z = dirs_cam[..., 0], dirs_cam[..., 1], dirs_cam[..., 2]
+    theta = np.arccos(np.clip(x / np.linalg.norm(dirs_cam, axis=-1), -1.0, 1.0))
+    phi = np.arctan2(z, y)
+    return np.stack([theta * np.cos(phi), theta * np.sin(phi)], axis=-1)
 
 
 @dataclass(frozen=True)
 class HazardSensorConfig:
-    """Ray pattern. ``n_rays`` azimuths across ``fov_deg``, times ``n_rows`` elevations spread
-    over ``vfov_deg`` centred ``pitch_deg`` below the body x axis. The origin is the
-    ``hazard_mount`` site moved to ``mount_height_m`` above flat ground (body z)."""
+    """Optics of each hazcam pair and the subsample of its range image (see the module doc).
+    Angles deg, distances m."""
 
-    fov_deg: float = 60.0
-    range_m: float = 8.0
-    n_rays: int = 31
-    n_rows: int = 4
-    vfov_deg: float = 15.0
-    pitch_deg: float = 10.0
-    mount_height_m: float = 0.8
+    fov_deg: float = 124.0
+    range_m: float = 5.0
+    min_range_m: float = 0.3
+    lowest_deg: float = -80.0
+    ground_step_m: float = 0.15
 
     def __post_init__(self) -> None:
-        if not (0 < self.fov_deg <= 360 and self.range_m > 0 and self.n_rays >= 1
-                and self.n_rows >= 1 and 0 <= self.vfov_deg < 180 and self.mount_height_m > 0):
-            raise InputError("hazard sensor: expected 0 < fov_deg <= 360, range_m > 0, "
-                             "n_rays >= 1, n_rows >= 1, 0 <= vfov_deg < 180, "
-                             f"mount_height_m > 0; got {self}")
+        if not (0 < self.fov_deg < 180 and 0 <= self.min_range_m < self.range_m
+                and -90 < self.lowest_deg < 0 and 0 < self.ground_step_m <= 1.0):
+            raise InputError("hazard sensor: expected 0 < fov_deg < 180, 0 <= min_range_m < "
+                             "range_m, -90 < lowest_deg < 0, 0 < ground_step_m <= 1; "
+                             f"got {self}")
 
-    @property
-    def n_total(self) -> int:
-        return self.n_rays * self.n_rows
-
-    def body_directions(self) -> np.ndarray:
-        """Unit ray directions in the chassis frame, ``(n_rows * n_rays, 3)``, row-major."""
+    def camera_directions(self, height_m: float, pitch_rad: float) -> np.ndarray:
+        """Unit ray directions ``(N, 3)`` in a level frame at the camera (x the boresight's
+        heading, y left, z up) for a camera ``height_m`` over flat ground pitched
+        ``pitch_rad`` down: rows at ground distances ``ground_step_m`` apart from the lowest
+        ray out to the range, a few rows above, each row's azimuths ``ground_step_m`` apart
+        at its range; only those inside the square fisheye field of view."""
+        h = float(height_m)
+        lo = math.radians(self.lowest_deg)
+        d_near = h / math.tan(-lo)
+        d_far = math.sqrt(max(self.range_m ** 2 - h * h, 0.0))
+        ground = np.arange(d_near, d_far + 1e-9, self.ground_step_m)
+        el = [-math.atan2(h, d) for d in ground]
+        slant = [math.hypot(h, d) for d in ground]
+        top = el[-1] if el else lo
+        for extra in HIGH_ROWS_DEG:
+            el.append(top + math.radians(extra))
+            slant.append(self.range_m)
         half = math.radians(self.fov_deg) / 2.0
-        az = np.linspace(-half, half, self.n_rays) if self.n_rays > 1 else np.zeros(1)
-        vh = math.radians(self.vfov_deg) / 2.0
-        el = -math.radians(self.pitch_deg) + (
-            np.linspace(vh, -vh, self.n_rows) if self.n_rows > 1 else np.zeros(1))
-        e, a = np.meshgrid(el, az, indexing="ij")
-        return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)],
-                        axis=-1).reshape(-1, 3)
+        c, s = math.cos(pitch_rad), math.sin(pitch_rad)
+        out = []
+        for e, rng in zip(el, slant, strict=True):
+            n = max(math.ceil(2.0 * math.pi * rng / self.ground_step_m), 8)
+            az = np.linspace(-math.pi, math.pi, n, endpoint=False)
+            d = np.stack([np.cos(e) * np.cos(az), np.cos(e) * np.sin(az),
+                          np.full(n, math.sin(e))], axis=1)
+            # Level frame -> camera frame (pitched down about y: boresight (c, 0, -s)).
+            cam = np.stack([c * d[:, 0] - s * d[:, 2], d[:, 1], s * d[:, 0] + c * d[:, 2]],
+                           axis=1)
+            uv = _fisheye_uv(cam)
+            keep = (np.abs(uv[:, 0]) <= half) & (np.abs(uv[:, 1]) <= half)
+            out.append(d[keep])
+        return np.concatenate(out) if out else np.zeros((0, 3))
+
+    def view_class(self, cam_xyz_m: np.ndarray, cam_rot: np.ndarray, points_m: np.ndarray,
+                   ) -> np.ndarray:
+        """Where points ``(K, 3)`` (site m) stand for a camera at ``cam_xyz_m`` with rotation
+        ``cam_rot`` (camera frame to world, x the boresight): ``VIEW_IN`` inside the field of
+        view between the minimum range and the range; ``VIEW_BLIND`` in the near-field blind
+        zone (across the view's width but nearer than the minimum range, or below the
+        lowest ray or the bottom of the image); ``VIEW_OUT`` anywhere else (beside or behind
+        the view, above it, or beyond the range)."""
+        rel = np.atleast_2d(np.asarray(points_m, dtype=np.float64)) - cam_xyz_m
+        dist = np.linalg.norm(rel, axis=1)
+        uv = _fisheye_uv(rel @ np.asarray(cam_rot))
+        half = math.radians(self.fov_deg) / 2.0
+        el = np.arcsin(np.clip(rel[:, 2] / np.maximum(dist, 1e-12), -1.0, 1.0))
+        across = np.abs(uv[:, 0]) <= half
+        low = (uv[:, 1] < -half) | (el < math.radians(self.lowest_deg))
+        inside = (across & ~low & (uv[:, 1] <= half) & (dist >= self.min_range_m)
+                  & (dist <= self.range_m))
+        blind = ~inside & across & (dist <= self.range_m) & (low | (dist < self.min_range_m))
+        return np.where(inside, VIEW_IN, np.where(blind, VIEW_BLIND, VIEW_OUT)).astype(np.int8)
+
+    def in_view(self, cam_xyz_m: np.ndarray, cam_rot: np.ndarray, points_m: np.ndarray,
+                ) -> np.ndarray:
+        """True for the points ``(K, 3)`` (site m) inside the field of view and range of a
+        camera at ``cam_xyz_m`` with rotation ``cam_rot`` (see ``view_class``)."""
+        return self.view_class(cam_xyz_m, cam_rot, points_m) == VIEW_IN
 
 
 @dataclass(frozen=True)
 class HazardScan:
-    """One scan. Per ray: ``dist_m`` (inf if nothing within range), ``points_m`` (NaN if no
-    hit), ``geom_id`` (-1 if no hit), ``is_rock``, ``is_ground``. ``height_above_ground_m`` is
-    hit z minus the ground height under the hit (NaN if no hit)."""
+    """One scan of one camera pair. Per ray: ``dist_m`` (inf if no point), ``points_m`` (NaN
+    if none), ``geom_id`` (-1 if none), ``is_rock``, ``is_ground``, ``too_near`` (blocked
+    nearer than the minimum range: no point). ``height_above_ground_m`` is the point's z less
+    the ground height under it (NaN if none). ``camera``: ``"front"`` or ``"rear"``;
+    ``cam_rot``: camera frame to world at the scan."""
 
+    camera: str
     origin_m: np.ndarray
+    cam_rot: np.ndarray
     directions: np.ndarray
     dist_m: np.ndarray
     points_m: np.ndarray
     geom_id: np.ndarray
     is_rock: np.ndarray
     is_ground: np.ndarray
+    too_near: np.ndarray
     height_above_ground_m: np.ndarray
 
     @property
@@ -184,13 +363,13 @@ class HazardScan:
         return np.isfinite(self.dist_m)
 
     def obstacle_points(self, threshold_m: float = 0.1) -> np.ndarray:
-        """``(K, 3)`` site-frame hit points more than ``threshold_m`` above the ground."""
+        """``(K, 3)`` site-frame points more than ``threshold_m`` above the ground."""
         keep = self.hit & (self.height_above_ground_m > threshold_m)
         return self.points_m[keep]
 
 
 class HazardSensor:
-    """Forward hazard sensor on a rover in a compiled world (see module doc)."""
+    """The rover's hazcam pairs in a compiled world (see the module doc)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, rover: Rover,
                  config: HazardSensorConfig | None = None,
@@ -198,74 +377,116 @@ class HazardSensor:
         self.model = model
         self.data = data
         self.rover = rover
-        self.config = config or HazardSensorConfig()
+        self.config = cfg = config or HazardSensorConfig()
         self.hfield = hfield or HeightfieldView(model)
-        site = model.site(MOUNT_SITE)
-        if int(site.bodyid[0]) != rover.body_id:
-            raise InputError(f"model: expected site {MOUNT_SITE!r} on the chassis body")
-        p = np.array(site.pos, dtype=np.float64)
-        # Move the mount along body z so its height over flat ground is mount_height_m.
-        p[2] = self.config.mount_height_m - rover.axle_height_m
-        self.mount_body_m = p
-        self._dirs_body = self.config.body_directions()
-        n = self.config.n_total
-        self._geomid = np.zeros(n, dtype=np.int32)
-        self._dist = np.zeros(n, dtype=np.float64)
-        self._rock_group = np.zeros(6, dtype=np.uint8)
-        self._rock_group[GROUP_ROCKS] = 1
-        self._all_group = self._rock_group.copy()
-        self._all_group[GROUP_TERRAIN] = 1
+        # Per camera: mount (body frame), camera-to-body rotation, level-frame ray pattern.
+        self._cams: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        for name, site_name in CAMERA_SITES.items():
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site_name) < 0:
+                raise InputError(f"model: expected a camera site {site_name!r} on the chassis")
+            site = model.site(site_name)
+            if int(site.bodyid[0]) != rover.body_id:
+                raise InputError(f"model: expected site {site_name!r} on the chassis body")
+            rot = np.empty(9)
+            mujoco.mju_quat2Mat(rot, np.asarray(site.quat, dtype=np.float64))
+            rot = rot.reshape(3, 3)
+            bore = rot[:, 0]
+            pitch = math.atan2(-bore[2], math.hypot(bore[0], bore[1]))
+            yaw = math.atan2(bore[1], bore[0])
+            height = float(site.pos[2]) + rover.axle_height_m
+            level = cfg.camera_directions(height, pitch)
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            body_dirs = level @ np.array([[cy, sy, 0.0], [-sy, cy, 0.0], [0.0, 0.0, 1.0]])
+            self._cams[name] = (np.array(site.pos, dtype=np.float64), rot,
+                                np.ascontiguousarray(body_dirs))
+        n = {len(v[2]) for v in self._cams.values()}
+        if len(n) != 1:
+            raise InputError("model: the front and rear hazcams must see alike (same mount "
+                             "height and pitch)")
+        self.n_rays = n.pop()
         hf = self.hfield
-        self._step_m = min(0.5 * hf.mpp, 0.25)
         self._elev = np.ascontiguousarray(hf.elevation_m, dtype=np.float64)
         h, w = self._elev.shape
         self._x0 = hf.center_xy_m[0] - (w - 1) / 2 * hf.mpp   # site x of column 0
         self._y0 = hf.center_xy_m[1] + (h - 1) / 2 * hf.mpp   # site y of row 0 (north)
-        self._rock_flag = np.ascontiguousarray(rover.is_rock_geom, dtype=np.bool_)
+        # Rock geoms of the compiled world (static: their pose after mj_forward is final).
+        rock = np.flatnonzero(rover.is_rock_geom)
+        mujoco.mj_kinematics(model, data)
+        self._rock_gid = rock.astype(np.int32)
+        self._rock_c = np.ascontiguousarray(data.geom_xpos[rock], dtype=np.float64)
+        self._rock_r = np.ascontiguousarray(data.geom_xmat[rock], dtype=np.float64)
+        self._rock_s = np.ascontiguousarray(model.geom_size[rock], dtype=np.float64)
+        bad = model.geom_type[rock] != mujoco.mjtGeom.mjGEOM_ELLIPSOID
+        if bad.any():
+            raise InputError("model: expected every rock geom to be an ellipsoid")
+        self._rock_reach = self._rock_s.max(axis=1) if len(rock) else np.zeros(0)
+        self._dist = np.empty(self.n_rays)
+        self._which = np.empty(self.n_rays, dtype=np.int64)
+        self._rock_group = np.zeros(6, dtype=np.uint8)
+        self._rock_group[GROUP_ROCKS] = 1
+        self._all_group = self._rock_group.copy()
+        self._all_group[GROUP_TERRAIN] = 1
 
-    def pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """Sensor origin (site metres) and world ray directions ``(N, 3)`` now."""
+    @property
+    def cameras(self) -> tuple[str, ...]:
+        return tuple(self._cams)
+
+    def pose(self, camera: str = "front") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Camera origin (site m), camera-to-world rotation and world ray directions
+        ``(N, 3)`` now."""
+        if camera not in self._cams:
+            raise InputError(f"camera: expected one of {', '.join(self._cams)}, got {camera!r}")
+        pos, rot, dirs = self._cams[camera]
         body = self.rover.body_id
         r = self.data.xmat[body].reshape(3, 3)
-        origin = self.data.xpos[body] + r @ self.mount_body_m
-        return origin, np.ascontiguousarray(self._dirs_body @ r.T)
+        origin = self.data.xpos[body] + r @ pos
+        return origin, r @ rot, np.ascontiguousarray(dirs @ r.T)
 
     def _march_ground(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """Distance along each ray to where it first passes below the heightfield (inf if
-        not within range or off the terrain)."""
-        hf = self.hfield
-        return _march(np.ascontiguousarray(origin, dtype=np.float64),
-                      np.ascontiguousarray(dirs, dtype=np.float64), self._elev, self._x0,
-                      self._y0, hf.mpp, self._step_m, float(self.config.range_m))
+        return _march(np.ascontiguousarray(origin, dtype=np.float64), dirs, self._elev,
+                      self._x0, self._y0, self.hfield.mpp, float(self.config.range_m))
 
-    def scan(self, ground: str = "grid", pan_rad: float = 0.0) -> HazardScan:
-        """Cast the ray pattern from the current state (call after ``mj_step``/``forward``).
-        ``ground``: ``"grid"`` (default, line of sight on the heightfield data) or
-        ``"mujoco"`` (mj_multiRay against the heightfield too; slow for flat rays).
-        ``pan_rad`` turns the pattern about the vertical (a mast pan), for a panorama."""
+    def scan(self, camera: str = "front", ground: str = "grid") -> HazardScan:
+        """Range image of one camera pair from the current state (after ``mj_step`` or
+        ``forward``). ``ground``: ``"grid"`` (default: the compiled rock cast and the
+        heightfield march) or ``"mujoco"`` (``mj_multiRay`` against rocks and heightfield;
+        slow for flat rays, for the tests)."""
         if ground not in ("grid", "mujoco"):
             raise InputError(f"ground: expected 'grid' or 'mujoco', got {ground!r}")
-        origin, dirs = self.pose()
-        if pan_rad:
-            c, s = math.cos(pan_rad), math.sin(pan_rad)
-            dirs = np.ascontiguousarray(dirs @ np.array([[c, s, 0.0], [-s, c, 0.0],
-                                                         [0.0, 0.0, 1.0]]))
+        origin, cam_rot, dirs = self.pose(camera)
+        cfg = self.config
         n = len(dirs)
-        group = self._rock_group if ground == "grid" else self._all_group
-        mujoco.mj_multiRay(self.model, self.data, origin, dirs.ravel(), group, 1,
-                           self.rover.body_id, self._geomid, self._dist, None, n,
-                           self.config.range_m)
-        d_ground = (self._march_ground(origin, dirs) if ground == "grid"
-                    else np.full(n, np.inf))
-        dist, gid, pts, above, is_rock = _resolve(
-            origin, dirs, self._dist, self._geomid, d_ground, self.hfield.geom_id,
-            float(self.config.range_m), self._elev, self._x0, self._y0, self.hfield.mpp,
-            self._rock_flag)
-        return HazardScan(origin_m=origin, directions=dirs, dist_m=dist, points_m=pts,
-                          geom_id=gid, is_rock=is_rock, is_ground=gid == self.hfield.geom_id,
+        if ground == "grid":
+            near = np.flatnonzero(np.hypot(*(self._rock_c[:, :2] - origin[:2]).T)
+                                  <= cfg.range_m + self._rock_reach) if len(self._rock_gid) \
+                else np.zeros(0, np.int64)
+            _cast_ellipsoids(origin, dirs, self._rock_c, self._rock_r, self._rock_s, near,
+                             float(cfg.range_m), self._dist, self._which)
+            d_rock = self._dist.copy()
+            g_rock = np.where(self._which >= 0, self._rock_gid[np.maximum(self._which, 0)], -1)
+            d_ground = self._march_ground(origin, dirs)
+        else:
+            gid = np.zeros(n, dtype=np.int32)
+            dist = np.zeros(n)
+            mujoco.mj_multiRay(self.model, self.data, origin, dirs.ravel(), self._all_group, 1,
+                               self.rover.body_id, gid, dist, None, n, cfg.range_m)
+            hitm = (gid >= 0) & (dist <= cfg.range_m)
+            is_terrain = gid == self.hfield.geom_id
+            d_rock = np.where(hitm & ~is_terrain, dist, np.inf)
+            g_rock = np.where(hitm & ~is_terrain, gid, -1)
+            d_ground = np.where(hitm & is_terrain, dist, np.inf)
+        dist, gid, pts, above, too_near = _resolve(
+            origin, dirs, d_rock, g_rock.astype(np.int32), d_ground, self.hfield.geom_id,
+            float(cfg.min_range_m), self._elev, self._x0, self._y0, self.hfield.mpp)
+        is_rock = np.zeros(n, dtype=bool)
+        ok = gid >= 0
+        is_rock[ok] = self.rover.is_rock_geom[gid[ok]]
+        return HazardScan(camera=camera, origin_m=origin, cam_rot=cam_rot, directions=dirs,
+                          dist_m=dist, points_m=pts, geom_id=gid, is_rock=is_rock,
+                          is_ground=gid == self.hfield.geom_id, too_near=too_near,
                           height_above_ground_m=above)
 
     def obstacle_points(self, threshold_m: float = 0.1) -> np.ndarray:
-        """Scan now and return ``(K, 3)`` site-frame points more than ``threshold_m`` above
-        the ground (rocks the sensor can see)."""
+        """Scan the front pair now and return ``(K, 3)`` site-frame points more than
+        ``threshold_m`` above the ground."""
         return self.scan().obstacle_points(threshold_m)

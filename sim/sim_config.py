@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 
 from planner.core.errors import InputError
 from planner.onboard.follower import FollowerConfig
+from planner.onboard.local_map import LocalMapConfig
+from planner.onboard.local_planner import LocalPlannerConfig
+from planner.onboard.recovery import RecoveryConfig
 from sim.sensors import HazardSensorConfig
 
 
@@ -15,15 +18,17 @@ class SimConfig:
     """Loop rates, stop rules and setup sizes. Times s, distances m, angles deg."""
 
     control_every: int = 10  # physics steps per control step (5 ms each: 20 Hz)
-    # Hazard scans: one each scan_every_m of travel or scan_every_deg of turn, and at least
-    # every sensor_every control steps. 0.25 m is under the 0.36 m width of the smallest rock
-    # that matters (taller than the clearance), so the ground footprint of each ray row never
-    # steps over one between scans; the 60 deg fan's rays are 2 deg apart.
+    # Hazcam scans: one each scan_every_m of travel or scan_every_deg of turn, and at least
+    # every sensor_every control steps. The 124 deg pair sees 5 m out with a ray every
+    # 0.15 m of ground: a scan each 0.25 m refreshes every cell several times before the
+    # rover reaches it, and a 10 deg turn keeps most of the view.
     sensor_every: int = 20  # at most 1 s between scans (also when standing still)
     scan_every_m: float = 0.25
-    panorama_scans: int = 8  # scans of a full pan at the LZ before the first move (0: none)
-    scan_every_deg: float = 5.0
+    scan_every_deg: float = 10.0
+    lz_rear_scan: bool = True  # at the LZ the rear pair images behind the rover too
     ray_log_every: int = 2  # scans per logged ray set (~1 Hz at full speed)
+    # Rays kept of each logged scan, evenly spread: what the replay draws (a scan has ~1600).
+    ray_log_rays: int = 160
     goal_tolerance_m: float = 1.5
     goal_slack_m: float = 3.0  # a rock found on the goal moves it to a free cell this near
     stuck_s: float = 30.0
@@ -46,9 +51,15 @@ class SimConfig:
     # The lander's site: truth rocks whose edge comes within the rover's half-diagonal plus
     # this of the LZ are left out (the lander would not have set down on them).
     lz_clear_m: float = 0.3
-    obstacle_height_m: float = 0.10  # a ray hit this far above the ground is an obstacle
-    near_obstacle_m: float = 2.5
-    near_obstacle_scale: float = 0.6  # speed factor within near_obstacle_m of a detection
+    # The rover's footprint (the chassis over its wheels, models/rover.xml) plus this, every
+    # side, in the local planner's checks; on the global map a hazard blocks the cells within
+    # the half-width, this margin and half a local cell (the rover's centre may come no
+    # nearer at any heading) and makes them dearer out to the half-diagonal plus the plan's
+    # margin.
+    footprint_margin_m: float = 0.15
+    hazard_soft_cost: float = 2.0
+    near_obstacle_m: float = 1.5
+    near_obstacle_scale: float = 0.6  # speed factor within near_obstacle_m of a hazard
     off_route_m: float = 3.0  # cross-track error that calls for a replan
     # Replans prefer cells near the plan: keep_near_cost per metre at keep_near_cap_m off it
     # and beyond, growing linearly up to there.
@@ -61,6 +72,9 @@ class SimConfig:
     sensing: bool = True  # False: bare physics, follow the original route blind
     follower: FollowerConfig = field(default_factory=FollowerConfig)
     sensor: HazardSensorConfig = field(default_factory=HazardSensorConfig)
+    local_map: LocalMapConfig = field(default_factory=LocalMapConfig)
+    local_planner: LocalPlannerConfig = field(default_factory=LocalPlannerConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
     def __post_init__(self) -> None:
         if not (self.control_every >= 1 and self.sensor_every >= 1 and self.ray_log_every >= 1
@@ -69,5 +83,7 @@ class SimConfig:
                 and self.time_factor > 0 and self.crop_margin_m >= 0 and self.corridor_m > 0
                 and self.tile_m >= 0 and self.tile_hysteresis_m >= 0
                 and 0 < self.hidden_d_m[0] <= self.hidden_d_m[1] and self.lz_clear_m >= 0
-                and self.keep_near_cap_m > 0 and self.escape_m >= 0):
+                and self.keep_near_cap_m > 0 and self.escape_m >= 0
+                and self.footprint_margin_m >= 0 and self.hazard_soft_cost >= 0
+                and self.ray_log_rays >= 1):
             raise InputError(f"simulation config: out of range values in {self}")

@@ -1,6 +1,7 @@
-"""The rover's map, replanner and goal sites: the costmap as the sum of its layers, inflation
-of detections, route conflicts, escape from a blocked cell, D* Lite after each replan agreeing
-with a fresh A* on the same map, and retargeting to the rim site nearest by path cost."""
+"""The rover's global map, replanner and goal sites: the costmap as the sum of its layers,
+hazards fused with an exact lethal radius and a dearer band, vetoes lifted again, route
+conflicts, escape from a blocked cell, D* Lite after each replan agreeing with a fresh A* on
+the same map, and retargeting to the rim site nearest by path cost."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from planner.costmap import compose
 from planner.onboard.follower import PurePursuit
 from planner.onboard.goal_sites import GoalSites
 from planner.onboard.perception import Perception, disc_stencil
-from planner.onboard.rover_map import DetectionLayer, RoverMap, route_bias
+from planner.onboard.rover_map import HazardLayer, RoverMap, route_bias
 from planner.search.astar import astar
 from planner.waypoints import segment_free
 
@@ -37,22 +38,50 @@ def test_grid_round_trip_and_orientation():
     assert tuple(g.xy_to_rc(np.array([12.0, -5.0]))) == (a[0], a[1] + 2)
 
 
-def test_detection_blocks_exactly_the_inflation_disc():
+def test_hazard_blocks_exactly_the_cells_within_the_radius():
+    """A hazard point blocks the cells whose centre lies within ``inflate_m`` of the point
+    itself (not of its cell), and makes those out to ``soft_m`` dearer, linearly to 0."""
     g = grid()
-    per = Perception(np.zeros(g.shape, bool), g, g.rc_to_xy(np.array([5, 70])), inflate_m=2.2)
-    p = g.rc_to_xy(np.array([30, 20]))
-    new = per.ingest(np.array([[p[0] + 0.2, p[1] - 0.1, 0.3]]))
-    rr, cc = np.nonzero(per.blocked)
-    d = np.hypot(rr - 30, cc - 20) * MPP
-    assert d.max() <= 2.2 + 1e-9
-    assert per.blocked.sum() == len(disc_stencil(2.2, MPP)) == len(new)
-    # Every cell within the radius is blocked, and nothing else changed.
+    per = Perception(np.zeros(g.shape, bool), g, g.rc_to_xy(np.array([5, 70])), inflate_m=2.2,
+                     soft_m=4.0, soft_cost=3.0)
+    p = g.rc_to_xy(np.array([30, 20])) + np.array([0.3, -0.2])
+    changed = per.ingest(p[None])
     r, c = np.mgrid[:g.shape[0], :g.shape[1]]
-    assert np.array_equal(per.blocked, np.hypot(r - 30, c - 20) * MPP <= 2.2 + 1e-9)
-    # A second point in the same cell adds nothing (only new detections touch the map).
-    assert len(per.ingest(np.array([[p[0], p[1], 0.5]]))) == 0
-    # Points off the grid are ignored.
+    d = np.hypot(*(g.rc_to_xy(np.stack([r, c], -1)) - p).transpose(2, 0, 1))
+    assert np.array_equal(per.blocked, d <= 2.2 + 1e-6)
+    assert len(changed) == (d <= 4.0 + 1e-6).sum()
+    cost = per.costmap()
+    band = (d > 2.2 + 1e-6) & (d <= 4.0)
+    np.testing.assert_allclose(cost[band], 1.0 + 3.0 * (1.0 - (d[band] - 2.2) / 1.8), rtol=1e-5)
+    assert np.all(cost[d > 4.0 + 1e-6] == 1.0)
+    # A second point at the same place changes nothing; points off the grid are ignored.
+    assert len(per.ingest(p[None])) == 0
     assert len(per.ingest(np.array([[1e4, 1e4, 1.0]]))) == 0
+    # A nearer point lowers the distance: cells between get dearer, none cheaper.
+    before = per.costmap()
+    per.ingest((p + np.array([3.0, 0.0]))[None])
+    after = per.costmap()
+    assert np.all(after >= before) and (after > before).any()
+
+
+def test_vetoes_block_and_lift_again():
+    """The local planner's vetoes block cells (a conflict on the route ahead) and are lifted
+    by ``clear_vetoes``; hazards stay."""
+    g = grid()
+    a, b = g.rc_to_xy(np.array([30, 5])), g.rc_to_xy(np.array([30, 75]))
+    per = Perception(np.zeros(g.shape, bool), g, b, inflate_m=1.0)
+    per.set_route(np.stack([a, b]))
+    per.ingest(g.rc_to_xy(np.array([[10, 40]])))
+    hazard = per.blocked.copy()
+    cells = per.veto(g.rc_to_xy(np.array([[30, 40], [30, 41]])))
+    assert sorted(map(tuple, cells)) == [(30, 40), (30, 41)]
+    assert per.blocked[30, 40] and per.blocked[30, 41]
+    assert {tuple(rc) for rc in per.route_conflict(0.0)} == {(30, 40), (30, 41)}
+    assert per.clear_vetoes() == 2
+    assert np.array_equal(per.blocked, hazard) and np.isfinite(per.costmap()[30, 40])
+    res = per.replan(tuple(a))
+    ref = astar(per.costmap(), MPP, res.start_rc, per.goal_rc)
+    assert res.cost_m == pytest.approx(ref.cost_m, rel=1e-6)
 
 
 def test_route_conflict_only_ahead_and_only_new_cells():
@@ -249,9 +278,9 @@ def test_retarget_fails_when_no_site_is_reachable():
 
 
 def test_costmap_is_the_sum_of_its_layers():
-    """The rover's costmap is base 1 + the keep-near bias (ArrayLayer) with the prior C-space
-    (ObstacleLayer) and the inflated detections (DetectionLayer) impassable; each layer is
-    what it says."""
+    """The rover's costmap is base 1 + the keep-near bias (ArrayLayer) + the hazards' band
+    (HazardLayer) with the prior C-space (ObstacleLayer) and the lethal cells impassable;
+    each layer is what it says."""
     g = grid()
     prior = np.zeros(g.shape, bool)
     prior[5:9, 60:64] = True
@@ -260,12 +289,15 @@ def test_costmap_is_the_sum_of_its_layers():
                  keep_near_cap_m=10.0)
     new = m.ingest(g.rc_to_xy(np.array([[45, 40]])))
     cost = m.costmap()
+    lethal = m.hazard_layer.lethal
     assert cost.dtype == np.float32
     assert np.array_equal(cost, compose(m.layers, g.shape))
-    assert np.array_equal(np.isinf(cost), prior | m.detection_layer.mask)
-    assert np.array_equal(m.blocked, prior | m.detection_layer.mask)
-    assert not (prior & m.detection_layer.mask).any()  # a detection adds only new cells
-    assert m.detection_layer.mask.sum() == len(new) == len(disc_stencil(1.5, MPP))
+    assert np.array_equal(np.isinf(cost), prior | lethal)
+    assert np.array_equal(m.blocked, prior | lethal)
+    assert not (prior & lethal).any()  # a hazard adds only new cells
+    # At a cell centre, the lethal cells are the disc stencil (no soft band: soft_m = radius).
+    assert lethal.sum() == len(new) == len(disc_stencil(1.5, MPP))
+    np.testing.assert_array_equal(m.cost_at(np.argwhere(np.ones(g.shape, bool))), cost.ravel())
     # The bias: 0 on the route, growing linearly with the distance, capped at 10 m.
     bias = m.keep_near_layer.values
     assert np.all(bias[30, 5:76] == 0.0)
@@ -279,14 +311,17 @@ def test_costmap_is_the_sum_of_its_layers():
     assert np.all(route_bias(g, None, 0.2, 10.0) == 0.0)
 
 
-def test_detection_layer_blocks_its_mask_only():
-    mask = np.zeros((4, 5), bool)
-    mask[1, 2] = True
+def test_hazard_layer_blocks_its_masks_and_adds_its_band():
+    lethal, veto = np.zeros((4, 5), bool), np.zeros((4, 5), bool)
+    lethal[1, 2] = veto[3, 0] = True
+    extra = np.zeros((4, 5), np.float32)
+    extra[0, 0] = 0.5
     cost = np.ones((4, 5))
-    DetectionLayer(mask).apply(cost)
-    assert np.isinf(cost[1, 2]) and np.isinf(cost).sum() == 1
+    HazardLayer(lethal, extra, veto).apply(cost)
+    assert np.isinf(cost[1, 2]) and np.isinf(cost[3, 0]) and np.isinf(cost).sum() == 2
+    assert cost[0, 0] == 1.5 and cost[2, 2] == 1.0
     with pytest.raises(InputError):
-        DetectionLayer(mask).apply(np.ones((3, 3)))
+        HazardLayer(lethal, extra, veto).apply(np.ones((3, 3)))
 
 
 def test_goal_sites_near_and_within_match_a_brute_force_search():

@@ -154,6 +154,38 @@ class PurePursuit:
                 best_d2, best_s = d2, max(s_list[i] + t * ln, s_lo)
         return best_s, math.sqrt(best_d2)
 
+    def cost_to_go(self, xy_m: np.ndarray, horizon_m: float = 10.0,
+                   step_m: float = 0.25) -> np.ndarray:
+        """The route's cost-to-go (m) from each site point ``(A, 2)``: the straight line to
+        rejoin the route within ``horizon_m`` ahead of the last projection, plus what is left
+        of the route from there (the local planner's score of where an arc ends)."""
+        s0 = self._s_proj
+        s = np.minimum(np.arange(s0, min(s0 + horizon_m, self.length_m) + step_m, step_m),
+                       self.length_m)
+        pts = self._points_at(s)
+        p = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
+        d = np.hypot(p[:, None, 0] - pts[None, :, 0], p[:, None, 1] - pts[None, :, 1])
+        return (d + (self.length_m - s)[None, :]).min(axis=1)
+
+    def poses_ahead(self, length_m: float, step_m: float) -> np.ndarray:
+        """Poses ``(P, 3)`` (x, y, heading of the segment) along the route every ``step_m``
+        from the last projection for ``length_m``: where the route would put the rover."""
+        s0 = self._s_proj
+        s = np.arange(s0 + step_m, min(s0 + length_m, self.length_m) + 1e-9, step_m)
+        i = self._segment_of(s)
+        return np.column_stack([self._points_at(s), np.arctan2(self._seg[i, 1],
+                                                               self._seg[i, 0])])
+
+    def _segment_of(self, s: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._seg) - 1)
+
+    def _points_at(self, s: np.ndarray) -> np.ndarray:
+        """``point_at`` for an array of arc lengths (clamped to the route), ``(n, 2)``."""
+        s = np.clip(s, 0.0, self.length_m)
+        i = self._segment_of(s)
+        f = (s - self._s[i]) / np.maximum(self._seg_len[i], 1e-12)
+        return self.path[i] + f[:, None] * self._seg[i]
+
     def command(self, x_m: float, y_m: float, yaw_rad: float,
                 speed_scale: float = 1.0) -> Command:
         """Steer from pose (x, y, yaw); ``speed_scale`` in (0, 1] caps the speed further."""

@@ -1,14 +1,19 @@
-"""The rover's onboard navigation state: its map, its replanner and its goal sites, together.
+"""The rover's onboard navigation state: its two maps, its planners and its goal sites.
 
-- ``planner.onboard.rover_map.RoverMap``: the costmap (prior C-space, keep-near bias and the
-  hazard sensor's inflated detections as ``planner.costmap`` layers);
-- ``planner.onboard.replanner.Replanner``: D* Lite on that map, and the watch on the route
-  being followed (a cell blocked on the route ahead calls for a replan);
+- ``planner.onboard.local_map.LocalMap``: the fine rolling grid around the rover, filled
+  from every sensed point, with step, slope and roughness per cell over its footprint;
+- ``planner.onboard.local_planner.LocalPlanner``: every motion checked with the footprint on
+  that map (a fan of arcs when the follower's is not clear);
+- ``planner.onboard.rover_map.RoverMap``: the global costmap beyond (prior C-space from orbit,
+  keep-near bias, and the local map's hazards fused into it);
+- ``planner.onboard.replanner.Replanner``: D* Lite on the global map, and the watch on the
+  route being followed (a cell blocked on the route ahead calls for a replan);
 - ``planner.onboard.goal_sites.GoalSites``: the rim goal sites; any of them is the goal, and
-  when detections cut the goal off the rover retargets to the one nearest by path cost.
+  when the goal is cut off the rover retargets to the one nearest by path cost.
 
-``Perception`` wires them: points go into the map, the cells they block go to D* Lite, and a
-retarget hands the chosen site to the replanner as its new goal.
+``Perception`` wires them: a scan's points go into the local map, its new hazard cells into
+the global map, the cells that changed to D* Lite, and a retarget hands the chosen site to the
+replanner as its new goal.
 """
 
 from __future__ import annotations
@@ -16,7 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from planner.core.frames import GridFrame
+from planner.onboard.footprint import Footprint
 from planner.onboard.goal_sites import GoalSites
+from planner.onboard.local_map import LocalMap, LocalMapConfig
+from planner.onboard.local_planner import LocalPlanner, LocalPlannerConfig
 from planner.onboard.replanner import (
     CONFLICT_BEHIND_M,
     Replanner,
@@ -30,29 +38,42 @@ __all__ = ["Perception", "ReplanResult", "disc_stencil", "polyline_length_m", "s
 
 
 class Perception:
-    """The rover's map, replanner and goal sites on ``grid`` (a crop of the plan's grid).
+    """The rover's maps, planners and goal sites; the global ones on ``grid`` (a crop of the
+    plan's grid).
 
     ``prior_obstacle``: bool ``(rows, cols)`` on ``grid`` (True = blocked in the plan's rover
-    C-space). ``goal_xy_m``: the goal (site m). ``inflate_m``: detection disc radius (m).
-    ``escape_m``: how far the start may move off a blocked rover cell; ``goal_slack_m``: how
-    far the goal may move off a rock found on it. ``keep_near_xy_m``: the planned route, with
-    ``keep_near_cost`` the bias per metre at ``keep_near_cap_m`` from it and beyond.
-    ``goal_sites_xy_m``: ``(K, 2)`` every acceptable goal site (site m; the pit's rim goals),
-    targets for ``retarget``; sites outside the map are dropped (default: just the goal).
+    C-space). ``goal_xy_m``: the goal (site m). ``inflate_m``: the radius around a hazard
+    point the rover's centre may not enter on the global map, ``soft_m`` / ``soft_cost`` the
+    dearer band beyond it. ``escape_m``: how far the start may move off a blocked rover cell;
+    ``goal_slack_m``: how far the goal may move off a hazard found on it. ``keep_near_xy_m``:
+    the planned route, with ``keep_near_cost`` the bias per metre at ``keep_near_cap_m`` from
+    it and beyond. ``goal_sites_xy_m``: ``(K, 2)`` every acceptable goal site (site m; the
+    pit's rim goals), targets for ``retarget``; sites off the map are dropped (default: just
+    the goal). ``footprint``: the rover's (default: 1 m x 0.96 m, as ``models/rover.xml``),
+    for the local planner; ``start_xy_m``: where the local map starts.
     """
 
     def __init__(self, prior_obstacle: np.ndarray, grid: GridFrame, goal_xy_m: np.ndarray,
                  inflate_m: float, escape_m: float = 3.0, goal_slack_m: float = 3.0,
                  keep_near_xy_m: np.ndarray | None = None, keep_near_cost: float = 0.1,
                  keep_near_cap_m: float = 10.0,
-                 goal_sites_xy_m: np.ndarray | None = None) -> None:
+                 goal_sites_xy_m: np.ndarray | None = None, soft_m: float | None = None,
+                 soft_cost: float = 2.0, footprint: Footprint | None = None,
+                 local_map: LocalMapConfig | None = None,
+                 local_planner: LocalPlannerConfig | None = None,
+                 start_xy_m: tuple[float, float] | None = None) -> None:
         self.grid = grid
         self.mpp = float(grid.mpp)
         self.map = RoverMap(prior_obstacle, grid, inflate_m, keep_near_xy_m, keep_near_cost,
-                            keep_near_cap_m)
+                            keep_near_cap_m, soft_m, soft_cost)
         self.planner = Replanner(self.map, goal_xy_m, escape_m, goal_slack_m)
         self.goals = GoalSites(grid, self.planner.goal_rc, goal_sites_xy_m)
         self.goal_retargets = 0
+        start = start_xy_m if start_xy_m is not None else (
+            tuple(keep_near_xy_m[0]) if keep_near_xy_m is not None else grid.center_xy_m)
+        self.local = LocalMap(local_map, (float(start[0]), float(start[1])))
+        self.footprint = footprint or Footprint(0.5, 0.48)
+        self.motion = LocalPlanner(self.local, self.footprint, local_planner)
 
     # ---- views -----------------------------------------------------------------------------
     @property
@@ -101,11 +122,25 @@ class Perception:
 
     # ---- sensing ---------------------------------------------------------------------------
     def ingest(self, points_m: np.ndarray) -> np.ndarray:
-        """Add obstacle points ``(K, >=2)`` (site m). Returns the ``(k, 2)`` cells newly
-        blocked (already sent to D* Lite)."""
+        """Fuse hazard points ``(K, >=2)`` (site m) into the global map. Returns the ``(k, 2)``
+        cells whose cost changed (already sent to D* Lite)."""
         cells = self.map.ingest(points_m)
-        self.planner.cells_blocked(cells)
+        self.planner.cells_changed(cells)
         return cells
+
+    def sense(self, points_m: np.ndarray, xy_m: tuple[float, float]) -> np.ndarray:
+        """A scan from near ``xy_m``: every sensed point ``(K, 3)`` (site m; NaN rows for rays
+        that returned none) into the local map, its new hazard cells into the global map.
+        Returns the global cells whose cost changed."""
+        self.local.recentre(xy_m)
+        self.local.add_points(points_m)
+        return self.ingest(self.local.new_hazards())
+
+    def stand(self, x_m: float, y_m: float, yaw_rad: float) -> None:
+        """The rover stands here: the ground under its footprint is known."""
+        fp = self.footprint
+        self.local.recentre((x_m, y_m))
+        self.local.mark_traversed(x_m, y_m, yaw_rad, fp.half_length_m, fp.half_width_m)
 
     def near_detection(self, xy_m: tuple[float, float], radius_m: float) -> bool:
         return self.map.near_detection(xy_m, radius_m)
@@ -124,6 +159,19 @@ class Perception:
 
     def replan(self, xy_m: tuple[float, float]) -> ReplanResult:
         return self.planner.replan(xy_m)
+
+    def veto(self, xy_m: np.ndarray) -> np.ndarray:
+        """Block the global cells under site points ``(k, 2)`` where the local planner found
+        the footprint cannot go; returns the cells newly blocked (sent to D* Lite)."""
+        cells = self.map.veto(self.grid.xy_to_rc(np.asarray(xy_m, dtype=np.float64)))
+        self.planner.cells_changed(cells)
+        return cells
+
+    def clear_vetoes(self) -> int:
+        """Lift the local planner's vetoes (a recovery looks again); returns how many."""
+        cells = self.map.clear_vetoes()
+        self.planner.cells_changed(cells)
+        return len(cells)
 
     def retarget(self, xy_m: tuple[float, float]) -> tuple[int, int] | None:
         """Make the goal site nearest by path cost from the rover (on the current map) the

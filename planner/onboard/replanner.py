@@ -107,10 +107,11 @@ class Replanner:
         self._dstar = None
         return True
 
-    def cells_blocked(self, cells_rc: np.ndarray) -> None:
-        """Tell the search about cells the map just blocked."""
+    def cells_changed(self, cells_rc: np.ndarray) -> None:
+        """Tell the search about cells whose cost the map just changed (blocked, dearer or,
+        after ``RoverMap.clear_vetoes``, free again)."""
         if self._dstar is not None and len(cells_rc):
-            self._dstar.update_cells(cells_rc, np.inf)
+            self._dstar.update_cells(cells_rc, self.map.cost_at(np.asarray(cells_rc)))
 
     def start_cell(self, xy_m: np.ndarray) -> tuple[tuple[int, int], bool]:
         """The rover's cell, or the nearest free cell within ``escape_m`` when it is blocked."""

@@ -6,15 +6,17 @@ Layers (cost per metre, summed by ``planner.costmap.compose`` over the base cost
 - ``keep_near``: an ``ArrayLayer`` of a small bias (at most ``keep_near_cost``) growing with
   the distance from the planned route (``route_bias``), so a replan rejoins the plan after an
   obstacle instead of taking another route of equal grid length;
-- ``detections``: a ``DetectionLayer``, the cells the hazard sensor blocked. Each obstacle
-  point (a ray hit more than a threshold above the ground) blocks its cell and every cell whose
-  centre lies within ``inflate_m`` (the rover's half-diagonal plus the plan's margin): the
-  rover's C-space of that point.
+- ``local hazards``: a ``HazardLayer``, what the local map (``planner.onboard.local_map``) found
+  on the ground: obstacle and too-steep cells at 0.2 m, fused as points. A cell whose centre
+  lies within ``inflate_m`` of a hazard point is impassable (the rover's centre may come no
+  nearer at any heading: its half-width plus a margin), and a band out to ``soft_m`` costs
+  extra, falling off linearly, so routes keep clear where they can. The real footprint, at
+  its heading, is the local planner's to check (``planner.onboard.local_planner``); where it
+  finds it cannot pass, it vetoes cells (``veto``).
 
-Only the cells of new detections are touched: a detection's cell is handled once (later hits
-in a cell already holding one add nothing), and its disc is a precomputed stencil. Each
-newly blocked cell is stamped with an epoch, so a route can ask which of its cells were
-blocked after it was made (``planner.onboard.replanner``).
+Only cells near new hazard points are touched (a stencil around each). Each newly blocked
+cell is stamped with an epoch, so a route can ask which of its cells were blocked after it was
+made (``planner.onboard.replanner``); a dearer cell is not a conflict, only a blocked one.
 
 Grid: ``(row, col)`` cells of a ``planner.core.frames.GridFrame`` (row 0 north), a crop of the
 plan's pixel grid whose metres agree with the site frame (x east, y north).
@@ -74,92 +76,166 @@ def route_bias(frame: GridFrame, route_xy_m: np.ndarray | None, extra: float,
 
 
 @dataclass(frozen=True)
-class DetectionLayer:
-    """Cells blocked by inflated detections (``mask``, updated in place by ``RoverMap``) are
-    impassable. A ``planner.costmap.Layer``."""
+class HazardLayer:
+    """The local map's hazards on the global grid: ``lethal`` cells and the local planner's
+    ``veto`` cells (both updated in place by ``RoverMap``) are impassable, ``extra`` adds a
+    cost per metre around hazards. A ``planner.costmap.Layer``."""
 
-    mask: np.ndarray
-    name: str = "detections"
+    lethal: np.ndarray
+    extra: np.ndarray
+    veto: np.ndarray
+    name: str = "local hazards"
 
     def apply(self, cost: np.ndarray) -> None:
-        if self.mask.shape != cost.shape:
-            raise InputError(f"cost layer {self.name!r} has shape {self.mask.shape}, "
+        if not (self.lethal.shape == self.extra.shape == self.veto.shape == cost.shape):
+            raise InputError(f"cost layer {self.name!r} has shape {self.lethal.shape}, "
                              f"expected {cost.shape}")
-        cost[self.mask] = np.inf
+        cost += self.extra
+        cost[self.lethal | self.veto] = np.inf
 
 
 class RoverMap:
-    """The rover's costmap: prior C-space, keep-near bias and inflated detections (see the
-    module doc). ``prior_obstacle``: bool ``(rows, cols)`` on ``frame`` (True = blocked).
-    ``blocked`` is the union of the prior and the detections (what the searches avoid);
-    ``detected`` the cells holding at least one detection point (not inflated)."""
+    """The rover's global costmap: prior C-space, keep-near bias and the local map's hazards
+    (see the module doc). ``prior_obstacle``: bool ``(rows, cols)`` on ``frame`` (True =
+    blocked). A hazard point blocks the cells whose centre lies within ``inflate_m`` of it
+    (the rover's centre may not come nearer, whatever its heading) and adds up to
+    ``soft_cost`` per metre, falling linearly to 0 at ``soft_m``, so routes keep clear of
+    hazards where they can (the local planner checks the real footprint).
+    ``blocked`` is the union of the prior and the lethal cells (what the searches avoid);
+    ``detected`` the cells holding at least one hazard point."""
 
     def __init__(self, prior_obstacle: np.ndarray, frame: GridFrame, inflate_m: float,
                  keep_near_xy_m: np.ndarray | None = None, keep_near_cost: float = 0.1,
-                 keep_near_cap_m: float = 10.0) -> None:
+                 keep_near_cap_m: float = 10.0, soft_m: float | None = None,
+                 soft_cost: float = 2.0) -> None:
         prior = np.asarray(prior_obstacle, dtype=bool)
         if prior.shape != tuple(frame.shape):
             raise InputError(f"rover map: expected shape {frame.shape}, got {prior.shape}")
         if not inflate_m >= 0:
             raise InputError(f"inflate_m: expected >= 0 m, got {inflate_m}")
+        soft = float(inflate_m if soft_m is None else soft_m)
+        if not (soft >= inflate_m and soft_cost >= 0):
+            raise InputError(f"soft_m: expected >= inflate_m and soft_cost >= 0, got {soft_m}, "
+                             f"{soft_cost}")
         if not keep_near_cap_m > 0:
             raise InputError(f"keep_near_cap_m: expected > 0 m, got {keep_near_cap_m}")
         self.frame = frame
         self.mpp = float(frame.mpp)
         self.inflate_m = float(inflate_m)
+        self.soft_m = soft
+        self.soft_cost = float(soft_cost)
         self.prior = prior
         self.prior_layer = ObstacleLayer(prior, name="prior C-space")
         self.keep_near_layer = ArrayLayer(
             route_bias(frame, keep_near_xy_m, keep_near_cost, keep_near_cap_m), 1.0,
             name="keep near the plan")
-        self.detection_layer = DetectionLayer(np.zeros(frame.shape, dtype=bool))
+        self.hazard_layer = HazardLayer(np.zeros(frame.shape, dtype=bool),
+                                        np.zeros(frame.shape, dtype=np.float32),
+                                        np.zeros(frame.shape, dtype=bool))
+        # Distance (m) from each cell centre to the nearest hazard point fused so far.
+        self.hazard_dist_m = np.full(frame.shape, np.inf, dtype=np.float32)
         self.blocked = prior.copy()
         self.detected = np.zeros(frame.shape, dtype=bool)
-        # Epoch at which each cell was blocked by a detection (0: never / prior).
+        # Epoch at which each cell was blocked by a hazard (0: never / prior).
         self.stamp = np.zeros(frame.shape, dtype=np.int32)
         self.epoch = 0
-        self._stencil = disc_stencil(self.inflate_m, self.mpp)
+        n = math.ceil(soft / self.mpp) + 1
+        dr, dc = np.mgrid[-n:n + 1, -n:n + 1]
+        self._offsets = np.stack([dr.ravel(), dc.ravel()], axis=1).astype(np.int64)
         self.cells_blocked_by_detection = 0
         self.points_ingested = 0
+        self.vetoed = 0
 
     @property
-    def layers(self) -> tuple[ArrayLayer, ObstacleLayer, DetectionLayer]:
-        return self.keep_near_layer, self.prior_layer, self.detection_layer
+    def layers(self) -> tuple[ArrayLayer, ObstacleLayer, HazardLayer]:
+        return self.keep_near_layer, self.prior_layer, self.hazard_layer
 
     def costmap(self) -> np.ndarray:
         """float32 cost per metre (a new array): the composition of ``layers``."""
         return compose(self.layers, self.frame.shape)
 
+    def cost_at(self, cells_rc: np.ndarray) -> np.ndarray:
+        """Cost per metre of cells ``(k, 2)``, as ``costmap()`` has them (float32)."""
+        r, c = cells_rc[:, 0], cells_rc[:, 1]
+        cost = (1.0 + self.keep_near_layer.values[r, c].astype(np.float64)
+                + self.hazard_layer.extra[r, c].astype(np.float64)).astype(np.float32)
+        cost[self.blocked[r, c]] = np.inf
+        return cost
+
     def ingest(self, points_m: np.ndarray) -> np.ndarray:
-        """Add obstacle points ``(K, >=2)`` (site m; z ignored). Returns the ``(k, 2)`` cells
-        newly blocked."""
+        """Fuse hazard points ``(K, >=2)`` (site m; z ignored). Returns the ``(k, 2)`` cells
+        whose cost changed (newly blocked, or dearer)."""
         pts = np.atleast_2d(np.asarray(points_m, dtype=np.float64))
         empty = np.zeros((0, 2), dtype=np.int64)
         if len(pts) == 0:
             return empty
         self.points_ingested += len(pts)
         frame = self.frame
-        rc = frame.xy_to_rc(pts[:, :2])
-        rc = rc[frame.inside_rc(rc)]
-        if len(rc) == 0:
+        xy = pts[:, :2]
+        rc0 = frame.xy_to_rc(xy)
+        on = frame.inside_rc(rc0)
+        self.detected[rc0[on, 0], rc0[on, 1]] = True
+        cand = (rc0[:, None, :] + self._offsets[None, :, :]).reshape(-1, 2)
+        src = np.repeat(np.arange(len(pts)), len(self._offsets))
+        ok = frame.inside_rc(cand)
+        cand, src = cand[ok], src[ok]
+        d = np.hypot(*(frame.rc_to_xy(cand) - xy[src]).T)
+        near = d <= self.soft_m + 1e-9
+        cand, d = cand[near], d[near].astype(np.float32)
+        if len(cand) == 0:
             return empty
-        rc = np.unique(rc, axis=0)
-        rc = rc[~self.detected[rc[:, 0], rc[:, 1]]]
-        if len(rc) == 0:
+        flat = cand[:, 0] * frame.cols + cand[:, 1]
+        dist = self.hazard_dist_m.ravel()
+        old = dist[flat].copy()
+        np.minimum.at(dist, flat, d)
+        cells = np.unique(flat[dist[flat] < old])
+        if len(cells) == 0:
             return empty
-        self.detected[rc[:, 0], rc[:, 1]] = True
-        disc = (rc[:, None, :] + self._stencil[None, :, :]).reshape(-1, 2)
-        disc = disc[frame.inside_rc(disc)]
-        disc = disc[~self.blocked[disc[:, 0], disc[:, 1]]]
-        if len(disc) == 0:
-            return empty
-        disc = np.unique(disc, axis=0)
+        r, c = cells // frame.cols, cells % frame.cols
+        dnew = self.hazard_dist_m[r, c]
+        lethal = dnew <= self.inflate_m + 1e-6
+        band = max(self.soft_m - self.inflate_m, 1e-9)
+        extra = np.where(lethal, 0.0, self.soft_cost * np.clip(
+            1.0 - (dnew - self.inflate_m) / band, 0.0, 1.0)).astype(np.float32)
+        hz = self.hazard_layer
+        hz.extra[r, c] = np.maximum(hz.extra[r, c], extra)
+        newly = lethal & ~self.blocked[r, c]
         self.epoch += 1
-        self.blocked[disc[:, 0], disc[:, 1]] = True
-        self.detection_layer.mask[disc[:, 0], disc[:, 1]] = True
-        self.stamp[disc[:, 0], disc[:, 1]] = self.epoch
-        self.cells_blocked_by_detection += len(disc)
-        return disc
+        if newly.any():
+            hz.lethal[r[newly], c[newly]] = True
+            self.blocked[r[newly], c[newly]] = True
+            self.stamp[r[newly], c[newly]] = self.epoch
+            self.cells_blocked_by_detection += int(newly.sum())
+        return np.stack([r, c], axis=1).astype(np.int64)
+
+    def veto(self, cells_rc: np.ndarray) -> np.ndarray:
+        """Block cells ``(k, 2)`` the local planner found it cannot drive through (footprint
+        and terrain checked on the local map). Returns those newly blocked."""
+        rc = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
+        rc = rc[self.frame.inside_rc(rc)]
+        if len(rc) == 0:
+            return rc
+        rc = np.unique(rc, axis=0)
+        rc = rc[~self.blocked[rc[:, 0], rc[:, 1]]]
+        if len(rc) == 0:
+            return rc
+        self.epoch += 1
+        self.hazard_layer.veto[rc[:, 0], rc[:, 1]] = True
+        self.blocked[rc[:, 0], rc[:, 1]] = True
+        self.stamp[rc[:, 0], rc[:, 1]] = self.epoch
+        self.vetoed += len(rc)
+        return rc
+
+    def clear_vetoes(self) -> np.ndarray:
+        """Lift every veto (after a recovery the rover sees the place afresh); returns the
+        cells ``(k, 2)`` whose cost fell."""
+        hz = self.hazard_layer
+        rc = np.argwhere(hz.veto)
+        if len(rc):
+            hz.veto[:] = False
+            r, c = rc[:, 0], rc[:, 1]
+            self.blocked[r, c] = self.prior[r, c] | hz.lethal[r, c]
+        return rc.astype(np.int64)
 
     def near_detection(self, xy_m: tuple[float, float], radius_m: float) -> bool:
         """True when a detected obstacle cell lies within ``radius_m`` of ``xy_m``."""

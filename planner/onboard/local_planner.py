@@ -1,0 +1,223 @@
+"""The local planner: every control step, the follower's motion is checked with the rover's
+footprint against the local map before the wheels get it, and replaced when the check fails
+(after GESTALT and Mars 2020's ENav: a small fan of arcs, each scored by the hazards under it
+and by the global cost-to-go from where it ends).
+
+``LocalPlanner.filter(pose, command)``:
+- a drive on an arc: the arc is checked ``check_m`` ahead (``footprint.sweep_arcs``). Clear:
+  the command stands (``follow``). Otherwise the fan (``kappas``, ``fan_m`` long) is swept
+  and the arc clear for at least ``min_clear_m`` with the least score wins (``arc``), driven
+  at ``arc_speed_scale`` of the top speed. Score: the cost-to-go from the end of its clear
+  part (the caller's function of site points: the global route's), plus ``w_short`` per
+  metre it is not clear, ``w_turn`` per unit of curvature away from the follower's arc,
+  ``w_terrain`` per radian of mean slope (and metre of roughness), and ``w_switch`` when it
+  bends the other way from the arc chosen last (no dithering between two gaps);
+- a turn in place: the sweep of the footprint through the turn is checked; when it is not
+  clear, the turn the other way round; then the fan;
+- nothing clear: ``blocked`` (stop; the caller replans on the global map or recovers).
+
+So the follower never cuts a corner the check forbids: the arc it would cut on is not clear.
+Units: m, s, rad; site frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.errors import InputError
+from planner.onboard.footprint import (
+    CLEAR,
+    STATUS,
+    Footprint,
+    first_blocked,
+    sweep_arcs,
+    sweep_turn,
+)
+from planner.onboard.local_map import LocalMap
+
+DEFAULT_KAPPAS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5, 0.75, -0.75, 1.0, -1.0,
+                  1.5, -1.5, 2.5, -2.5)
+
+
+@dataclass(frozen=True)
+class LocalPlannerConfig:
+    """Check lengths (m), the fan (1/m), weights of the arc score, speeds (fraction)."""
+
+    check_m: float = 1.2
+    fan_m: float = 2.5
+    ds_m: float = 0.1
+    kappas: tuple[float, ...] = DEFAULT_KAPPAS
+    min_clear_m: float = 0.4
+    turn_step_deg: float = 5.0
+    arc_speed_scale: float = 0.6
+    w_short: float = 1.0
+    w_turn: float = 0.3
+    w_terrain: float = 2.0
+    w_switch: float = 0.5
+    backoff_m: float = 0.8
+
+    def __post_init__(self) -> None:
+        if not (self.check_m > 0 and self.fan_m >= self.check_m and 0 < self.ds_m <= 0.5
+                and len(self.kappas) >= 3 and 0 < self.min_clear_m <= self.fan_m
+                and 0 < self.turn_step_deg <= 30 and 0 < self.arc_speed_scale <= 1
+                and min(self.w_short, self.w_turn, self.w_terrain, self.w_switch) >= 0
+                and self.backoff_m > 0):
+            raise InputError(f"local planner: out of range values in {self}")
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the wheels get: forward speed (m/s), yaw rate (rad/s), and why: ``mode``
+    (``follow`` | ``arc`` | ``turn`` | ``blocked``), the curvature driven (1/m; 0 when
+    turning), how far it was clear (m), and the check's status where it stopped."""
+
+    v_m_s: float
+    omega_rad_s: float
+    mode: str
+    kappa: float
+    clear_m: float
+    status: str
+
+
+class LocalPlanner:
+    """Footprint-checked motion on ``local_map`` for a rover of ``footprint`` (see the
+    module doc)."""
+
+    def __init__(self, local_map: LocalMap, footprint: Footprint,
+                 config: LocalPlannerConfig | None = None) -> None:
+        self.map = local_map
+        self.footprint = footprint
+        self.config = cfg = config or LocalPlannerConfig()
+        # The outline at half-cell spacing (see planner.onboard.footprint).
+        self.samples = footprint.outline(0.5 * local_map.cell_m)
+        self._kappas = np.asarray(cfg.kappas, dtype=np.float64)
+        self._one = np.zeros(1)
+        self._clear = np.zeros(len(self._kappas))
+        self._status = np.zeros(len(self._kappas), dtype=np.int64)
+        self._cost = np.zeros(len(self._kappas))
+        self._c1 = np.zeros(1)
+        self._s1 = np.zeros(1, dtype=np.int64)
+        self._k1 = np.zeros(1)
+        self._turn_step = math.radians(cfg.turn_step_deg)
+        self._last_side = 0.0
+        self.counts = {"follow": 0, "arc": 0, "turn": 0, "blocked": 0}
+
+    def _maps(self) -> tuple:
+        m = self.map
+        cx, cy = m.frame.center_xy_m
+        return m.known, m.blocking, m.too_steep, cx, cy, m.cell_m
+
+    def check_arc(self, x: float, y: float, yaw: float, kappa: float,
+                  length_m: float) -> tuple[float, str]:
+        """How far (m) the footprint stays clear driving ``length_m`` (negative: backwards)
+        on an arc of curvature ``kappa``, and the status where it stops."""
+        known, obst, steep, cx, cy, cell = self._maps()
+        self._k1[0] = kappa
+        sweep_arcs(x, y, yaw, self._k1, length_m, self.config.ds_m, self.samples, known, obst,
+                   steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell, self._c1,
+                   self._s1, self._one)
+        return float(self._c1[0]), STATUS[int(self._s1[0])]
+
+    def check_turn(self, x: float, y: float, yaw: float, dyaw: float) -> tuple[float, str]:
+        """How far (rad) a turn in place by ``dyaw`` stays clear, and the status there."""
+        known, obst, steep, cx, cy, cell = self._maps()
+        a, st = sweep_turn(x, y, yaw, dyaw, self._turn_step, self.samples, known, obst, steep,
+                           cx, cy, cell)
+        return float(a), STATUS[int(st)]
+
+    def check_poses(self, poses: np.ndarray) -> tuple[int, str]:
+        """The first of the poses ``(P, 3)`` (x, y, yaw; e.g. along the global route) whose
+        footprint is not clear and its status; ``(-1, "clear")`` when all are."""
+        known, obst, steep, cx, cy, cell = self._maps()
+        i, st = first_blocked(np.ascontiguousarray(poses, dtype=np.float64), self.samples,
+                              known, obst, steep, cx, cy, cell)
+        return int(i), STATUS[int(st)]
+
+    def pose_clear(self, x: float, y: float, yaw: float) -> bool:
+        """True when the footprint at this pose is clear (a zero turn checks the pose)."""
+        return self.check_turn(x, y, yaw, 0.0)[1] == "clear"
+
+    def filter(self, x: float, y: float, yaw: float, v_m_s: float, omega_rad_s: float,
+               turning: bool, heading_err_rad: float, v_max_m_s: float, omega_max_rad_s: float,
+               cost_to_go: Callable[[np.ndarray], np.ndarray]) -> Motion:
+        """The motion to drive from pose ``(x, y, yaw)`` given the follower's command (see the
+        module doc). ``heading_err_rad``: the turn the follower is making in place (signed);
+        ``cost_to_go``: ``(A, 2)`` site points -> ``(A,)`` metres to the goal."""
+        cfg = self.config
+        if turning:
+            a, st = self.check_turn(x, y, yaw, heading_err_rad)
+            if st == "clear":
+                return self._count(Motion(v_m_s, omega_rad_s, "follow", 0.0, a, st))
+            other = heading_err_rad - math.copysign(2.0 * math.pi, heading_err_rad)
+            b, st2 = self.check_turn(x, y, yaw, other)
+            if st2 == "clear":
+                w = math.copysign(abs(omega_rad_s), other)
+                return self._count(Motion(0.0, w, "turn", 0.0, b, st2))
+            return self._fan(x, y, yaw, 0.0, v_max_m_s, omega_max_rad_s, cost_to_go,
+                             heading_err_rad, st)
+        kappa = omega_rad_s / v_m_s if v_m_s > 1e-6 else 0.0
+        clear, st = self.check_arc(x, y, yaw, kappa, cfg.check_m)
+        if st == "clear":
+            return self._count(Motion(v_m_s, omega_rad_s, "follow", kappa, clear, st))
+        return self._fan(x, y, yaw, kappa, v_max_m_s, omega_max_rad_s, cost_to_go,
+                         heading_err_rad, st)
+
+    def _fan(self, x: float, y: float, yaw: float, kappa_cmd: float, v_max: float,
+             omega_max: float, cost_to_go: Callable[[np.ndarray], np.ndarray],
+             heading_err: float, why: str) -> Motion:
+        cfg = self.config
+        known, obst, steep, cx, cy, cell = self._maps()
+        sweep_arcs(x, y, yaw, self._kappas, cfg.fan_m, cfg.ds_m, self.samples, known, obst,
+                   steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell, self._clear,
+                   self._status, self._cost)
+        ok = self._clear >= cfg.min_clear_m
+        if ok.any():
+            k = self._kappas[ok]
+            ell = self._clear[ok]
+            ends = _arc_ends(x, y, yaw, k, ell)
+            score = (cost_to_go(ends) + cfg.w_short * (cfg.fan_m - ell)
+                     + cfg.w_turn * np.abs(k - kappa_cmd) + cfg.w_terrain * self._cost[ok]
+                     + cfg.w_switch * ((np.sign(k) * self._last_side) < 0))
+            j = int(np.argmin(score))
+            kap = float(k[j])
+            self._last_side = float(np.sign(kap)) if kap else self._last_side
+            v = cfg.arc_speed_scale * v_max
+            if abs(v * kap) > omega_max:
+                v = omega_max / abs(kap)
+            st = STATUS[int(self._status[ok][j])]
+            return self._count(Motion(v, v * kap, "arc", kap, float(ell[j]), st))
+        # No arc gets anywhere: turn in place towards the route where that sweep is clear.
+        want = heading_err if abs(heading_err) > 1e-3 else math.pi / 4
+        for dyaw in (want, want - math.copysign(2.0 * math.pi, want)):
+            step = math.copysign(min(abs(dyaw), math.pi / 4), dyaw)
+            a, st = self.check_turn(x, y, yaw, step)
+            if st == "clear":
+                return self._count(Motion(0.0, math.copysign(omega_max, dyaw), "turn", 0.0,
+                                          a, st))
+        return self._count(Motion(0.0, 0.0, "blocked", 0.0, 0.0, why))
+
+    def _count(self, m: Motion) -> Motion:
+        self.counts[m.mode] += 1
+        return m
+
+    def backoff_clear_m(self, x: float, y: float, yaw: float) -> float:
+        """How far (m, up to ``backoff_m``) the rover can back straight up with its footprint
+        clear."""
+        return self.check_arc(x, y, yaw, 0.0, -self.config.backoff_m)[0]
+
+
+def _arc_ends(x: float, y: float, yaw: float, kappa: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """End points ``(A, 2)`` of arcs of curvatures ``kappa`` driven ``s`` m from the pose."""
+    straight = np.abs(kappa) < 1e-9
+    safe = np.where(straight, 1.0, kappa)
+    nyaw = yaw + kappa * s
+    ex = np.where(straight, x + s * math.cos(yaw), x + (np.sin(nyaw) - math.sin(yaw)) / safe)
+    ey = np.where(straight, y + s * math.sin(yaw), y - (np.cos(nyaw) - math.cos(yaw)) / safe)
+    return np.stack([ex, ey], axis=1)
+
+
+__all__ = ["CLEAR", "LocalPlanner", "LocalPlannerConfig", "Motion"]
