@@ -499,11 +499,12 @@ class Mission:
         """The route ahead checked with the footprint on the local map (once per scan): where
         an obstacle or too steep ground stops it, the global cell there is vetoed. True if a
         cell was."""
-        lp = self.perception.motion.config
-        poses = self._follower.poses_ahead(lp.fan_m, lp.ds_m)
+        lp = self.perception.motion
+        poses = self._follower.poses_ahead(lp.config.fan_m, lp.config.ds_m)
         if not len(poses):
             return False
-        i, status = self.perception.motion.check_poses(poses)
+        lp.at(x, y)
+        i, status = lp.check_poses(poses)
         if i < 0 or status not in ("obstacle", "too_steep"):
             return False
         return len(self.perception.veto(poses[i:i + 1, :2])) > 0
@@ -530,6 +531,7 @@ class Mission:
         the vetoes and replan."""
         rec, per = self.recovery, self.perception
         if rec.phase == "backoff":
+            per.motion.at(x, y)
             clear = per.motion.backoff_clear_m(x, y, yaw)
             v = rec.step(t, x, y, clear)
             if rec.phase == "backoff":

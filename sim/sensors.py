@@ -16,7 +16,9 @@ chassis front edge, pitched 45 deg down. What the config adds:
 - ``lowest_deg`` -80: rays steeper than this look back under the camera, at the rover's own
   deck and front wheels;
 - the near-field blind zone follows: the ground beside and under the chassis is outside the
-  view, so what the rover drives over was mapped from further back, by earlier scans.
+  view (``view_class`` calls what lies within ``near_field_m`` of a camera and out of its
+  view the blind zone), so what the rover drives over was mapped from further back, by
+  earlier scans.
 
 A stereo range image has a point per pixel; the sensor keeps a subsample of it, about every
 ``ground_step_m`` on flat ground both along and across the view (rows at equal ground distance,
@@ -270,13 +272,15 @@ class HazardSensorConfig:
     min_range_m: float = 0.3
     lowest_deg: float = -80.0
     ground_step_m: float = 0.15
+    near_field_m: float = 1.5  # the blind zone's reach from the camera (view_class)
 
     def __post_init__(self) -> None:
         if not (0 < self.fov_deg < 180 and 0 <= self.min_range_m < self.range_m
-                and -90 < self.lowest_deg < 0 and 0 < self.ground_step_m <= 1.0):
+                and -90 < self.lowest_deg < 0 and 0 < self.ground_step_m <= 1.0
+                and self.near_field_m >= 0):
             raise InputError("hazard sensor: expected 0 < fov_deg < 180, 0 <= min_range_m < "
-                             "range_m, -90 < lowest_deg < 0, 0 < ground_step_m <= 1; "
-                             f"got {self}")
+                             "range_m, -90 < lowest_deg < 0, 0 < ground_step_m <= 1, "
+                             f"near_field_m >= 0; got {self}")
 
     def camera_directions(self, height_m: float, pitch_rad: float) -> np.ndarray:
         """Unit ray directions ``(N, 3)`` in a level frame at the camera (x the boresight's
@@ -315,20 +319,19 @@ class HazardSensorConfig:
                    ) -> np.ndarray:
         """Where points ``(K, 3)`` (site m) stand for a camera at ``cam_xyz_m`` with rotation
         ``cam_rot`` (camera frame to world, x the boresight): ``VIEW_IN`` inside the field of
-        view between the minimum range and the range; ``VIEW_BLIND`` in the near-field blind
-        zone (across the view's width but nearer than the minimum range, or below the
-        lowest ray or the bottom of the image); ``VIEW_OUT`` anywhere else (beside or behind
-        the view, above it, or beyond the range)."""
+        view, between the minimum range and the range, and not below the lowest ray;
+        ``VIEW_BLIND`` not in view but within ``near_field_m`` of the camera (beside and under
+        the chassis, under its nose: the near-field blind zone, which earlier scans covered
+        when it lay ahead); ``VIEW_OUT`` anywhere else."""
         rel = np.atleast_2d(np.asarray(points_m, dtype=np.float64)) - cam_xyz_m
         dist = np.linalg.norm(rel, axis=1)
         uv = _fisheye_uv(rel @ np.asarray(cam_rot))
         half = math.radians(self.fov_deg) / 2.0
         el = np.arcsin(np.clip(rel[:, 2] / np.maximum(dist, 1e-12), -1.0, 1.0))
-        across = np.abs(uv[:, 0]) <= half
-        low = (uv[:, 1] < -half) | (el < math.radians(self.lowest_deg))
-        inside = (across & ~low & (uv[:, 1] <= half) & (dist >= self.min_range_m)
+        inside = ((np.abs(uv[:, 0]) <= half) & (np.abs(uv[:, 1]) <= half)
+                  & (el >= math.radians(self.lowest_deg)) & (dist >= self.min_range_m)
                   & (dist <= self.range_m))
-        blind = ~inside & across & (dist <= self.range_m) & (low | (dist < self.min_range_m))
+        blind = ~inside & (np.hypot(rel[:, 0], rel[:, 1]) <= self.near_field_m)
         return np.where(inside, VIEW_IN, np.where(blind, VIEW_BLIND, VIEW_OUT)).astype(np.int8)
 
     def in_view(self, cam_xyz_m: np.ndarray, cam_rot: np.ndarray, points_m: np.ndarray,
@@ -463,7 +466,8 @@ class HazardSensor:
             _cast_ellipsoids(origin, dirs, self._rock_c, self._rock_r, self._rock_s, near,
                              float(cfg.range_m), self._dist, self._which)
             d_rock = self._dist.copy()
-            g_rock = np.where(self._which >= 0, self._rock_gid[np.maximum(self._which, 0)], -1)
+            g_rock = (np.where(self._which >= 0, self._rock_gid[np.maximum(self._which, 0)], -1)
+                      if len(self._rock_gid) else np.full(n, -1))
             d_ground = self._march_ground(origin, dirs)
         else:
             gid = np.zeros(n, dtype=np.int32)

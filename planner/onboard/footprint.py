@@ -3,13 +3,17 @@ by pose: the rectangle of the chassis and wheels plus a margin, at the pose's he
 disc. A pose is clear when every cell under the rectangle is known and no obstacle, and the
 ground under its centre is not too steep; the first of these that fails is its status.
 
+Two outlines are checked: the rectangle plus the margin must hold no obstacle, the rectangle
+itself (the chassis and wheels) no unknown cell either: a cell in the margin ring may be
+unseen (beside the rover at the landing site, say), one under the rover may not.
+
 Motions are sampled as poses: an arc of curvature ``kappa`` (1/m, CCW positive) driven
 ``s`` metres forward (or back, ``s < 0``) from ``(x, y, yaw)``, or a turn in place, in steps
 that move no point of the rectangle by more than half a cell. So a cell cannot get inside
-the footprint without crossing its outline, and the outline alone is sampled (points at most
-half a cell apart, ``Footprint.outline``): every cell it crosses is read. Cells the rover
-stands on now (``traversed``, under the chassis without the margin) are never obstacles to
-it: whatever is there it is already over.
+the footprint without crossing its outline, and the outlines alone are sampled (points at
+most half a cell apart, ``Footprint.check_samples``): every cell they cross is read. Cells the
+rover stands on (``traversed``, under the chassis) are never obstacles to it: whatever is
+there it is already over.
 
 Units: m, rad; site frame (x east, y north, yaw CCW from east).
 """
@@ -26,6 +30,7 @@ from planner.core.errors import InputError
 
 CLEAR, UNKNOWN, OBSTACLE, TOO_STEEP, OFF_MAP = 0, 1, 2, 3, 4
 STATUS = ("clear", "unknown", "obstacle", "too_steep", "off_map")
+CHECK_OBSTACLE, CHECK_UNKNOWN = 1, 2  # what a sample point is checked for (bits)
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,16 @@ class Footprint:
                               np.stack([np.full(len(ay) - 2, hl), ay[1:-1]], 1)])
         return np.ascontiguousarray(pts)
 
+    def check_samples(self, spacing_m: float) -> np.ndarray:
+        """``(K, 3)`` body-frame points ``(x, y, what)`` of the two outlines: ``what`` 1 on the
+        rectangle plus margin (checked for obstacles), 3 on the rectangle itself (checked for
+        obstacles and unknown cells)."""
+        outer = self.outline(spacing_m)
+        inner = Footprint(self.half_length_m, self.half_width_m, 0.0).outline(spacing_m)
+        return np.ascontiguousarray(np.vstack([
+            np.column_stack([outer, np.full(len(outer), float(CHECK_OBSTACLE))]),
+            np.column_stack([inner, np.full(len(inner), float(CHECK_OBSTACLE | CHECK_UNKNOWN))])]))
+
     def _axes(self, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
         hl, hw = self.half_length_m + self.margin_m, self.half_width_m + self.margin_m
         nx = max(math.ceil(2 * hl / spacing_m), 1) + 1
@@ -86,16 +101,17 @@ def arc_pose(x: float, y: float, yaw: float, kappa: float, s: float
 def pose_status(x: float, y: float, yaw: float, samples: np.ndarray, known: np.ndarray,
                 obstacle: np.ndarray, too_steep: np.ndarray, cx: float, cy: float,
                 cell: float) -> int:
-    """Status of the footprint (its ``samples``) at one pose on a local map of ``cell`` m
-    cells whose window is centred at ``(cx, cy)``: the worst of its cells (obstacle over too
-    steep over unknown). ``obstacle`` is the map's obstacles less the cells the rover stands
-    on."""
+    """Status of the footprint (its ``samples``, ``Footprint.check_samples``) at one pose on a
+    local map of ``cell`` m cells whose window is centred at ``(cx, cy)``: the worst of its
+    cells (obstacle over too steep over unknown). ``obstacle`` is the map's obstacles less the
+    cells the rover stands on."""
     n = known.shape[0]
     half = (n - 1) / 2.0
     c, s = math.cos(yaw), math.sin(yaw)
     worst = CLEAR
     for k in range(samples.shape[0]):
         bx, by = samples[k, 0], samples[k, 1]
+        what = int(samples[k, 2])
         px = x + c * bx - s * by
         py = y + s * bx + c * by
         col = int(np.rint((px - cx) / cell + half))
@@ -104,7 +120,7 @@ def pose_status(x: float, y: float, yaw: float, samples: np.ndarray, known: np.n
             return OFF_MAP
         if obstacle[row, col]:
             return OBSTACLE
-        if not known[row, col]:
+        if what & CHECK_UNKNOWN and not known[row, col]:
             worst = UNKNOWN
     col = int(np.rint((x - cx) / cell + half))
     row = int(np.rint(half - (y - cy) / cell))

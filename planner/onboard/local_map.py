@@ -198,23 +198,27 @@ def _plane_fit(z_lo: np.ndarray, use: np.ndarray, k: int, r0: int, r1: int, c0: 
 
 @numba.njit(cache=True)
 def _hazards(z_lo: np.ndarray, z_hi: np.ndarray, sensed: np.ndarray, plane: np.ndarray,
-             r0: int, r1: int, c0: int, c1: int, step_max: float, step: np.ndarray,
-             obstacle: np.ndarray) -> int:
-    """How far each sensed cell's points stand above or fall below its plane (``step``, m;
-    0 where no plane); cells beyond ``step_max`` become obstacles. Returns the new ones."""
-    new = 0
+             r0: int, r1: int, c0: int, c1: int, step_max: float, both: bool,
+             step: np.ndarray, obstacle: np.ndarray) -> int:
+    """How far each sensed cell's points stand above (and with ``both``, fall below) its
+    plane (``step``, m; 0 where no plane); the cells beyond ``step_max`` are the obstacles of
+    the box (set afresh). Returns how many."""
+    count = 0
     for r in range(r0, r1):
         for c in range(c0, c1):
             if not sensed[r, c] or not np.isfinite(plane[r, c, 0]):
                 step[r, c] = 0.0
+                obstacle[r, c] = False
                 continue
             p = plane[r, c, 0]
-            s = max(z_hi[r, c] - p, p - z_lo[r, c])
+            s = z_hi[r, c] - p
+            if both:
+                s = max(s, p - z_lo[r, c])
             step[r, c] = s
-            if s > step_max and not obstacle[r, c]:
-                obstacle[r, c] = True
-                new += 1
-    return new
+            obstacle[r, c] = s > step_max
+            if s > step_max:
+                count += 1
+    return count
 
 
 @numba.njit(cache=True)
@@ -251,22 +255,27 @@ def _steep_and_known(slope: np.ndarray, sensed: np.ndarray, traversed: np.ndarra
 def _traverse(x: float, y: float, yaw: float, half_length: float, half_width: float,
               cx: float, cy: float, cell: float, traversed: np.ndarray, known: np.ndarray,
               blocking: np.ndarray) -> None:
-    """Mark the cells whose centre lies under the rectangle at the pose as traversed (known,
-    and no longer blocking)."""
+    """The rover stands at the pose: cells whose centre lies under its rectangle are
+    traversed (and no longer blocking); those within half a cell of it are known (the chassis
+    covers part of them: anything there it would be touching)."""
     n = traversed.shape[0]
     half = (n - 1) / 2.0
-    k = math.ceil(math.hypot(half_length, half_width) / cell)
+    k = math.ceil(math.hypot(half_length, half_width) / cell) + 1
     c0 = int(np.rint((x - cx) / cell + half))
     r0 = int(np.rint(half - (y - cy) / cell))
     cs, sn = math.cos(yaw), math.sin(yaw)
+    pad = 0.5 * cell
     for r in range(max(r0 - k, 0), min(r0 + k + 1, n)):
         for c in range(max(c0 - k, 0), min(c0 + k + 1, n)):
             dx = cx + (c - half) * cell - x
             dy = cy + (half - r) * cell - y
-            if abs(dx * cs + dy * sn) <= half_length and abs(-dx * sn + dy * cs) <= half_width:
-                traversed[r, c] = True
+            f = abs(dx * cs + dy * sn)
+            s = abs(-dx * sn + dy * cs)
+            if f <= half_length + pad and s <= half_width + pad:
                 known[r, c] = True
-                blocking[r, c] = False
+                if f <= half_length and s <= half_width:
+                    traversed[r, c] = True
+                    blocking[r, c] = False
 
 
 class LocalMap:
@@ -353,8 +362,9 @@ class LocalMap:
 
     def mark_traversed(self, x_m: float, y_m: float, yaw_rad: float, half_length_m: float,
                        half_width_m: float) -> None:
-        """The rover stands here: the cells under its chassis are known ground, and no
-        obstacle to it (whatever is there it is already over)."""
+        """The rover stands here: the cells under its chassis (and within half a cell of it)
+        are known ground, and those under it no obstacle to it (whatever is there it is
+        already over)."""
         cx, cy = self.frame.center_xy_m
         _traverse(float(x_m), float(y_m), float(yaw_rad), float(half_length_m),
                   float(half_width_m), cx, cy, self.cell_m, self.traversed, self.known,
@@ -362,18 +372,22 @@ class LocalMap:
 
     def _evaluate(self, box: tuple[int, int, int, int]) -> None:
         """Plane, slope, roughness, steps and hazards of the cells within the window's reach
-        of ``box``: a plane through the sensed cells finds the obstacles, and when it found
-        new ones a second plane without them gives the ground (they tilt it under them)."""
+        of ``box``: a plane through every sensed cell finds what stands up out of it (rocks
+        tilt and lift a plane under them, so a hole is not judged by it); a second plane,
+        without those, is the ground: whatever stands above or falls below it by more than
+        ``step_max_m`` is an obstacle."""
         k, n = self._k, self.n
         r0, r1 = max(box[0] - k, 0), min(box[1] + k, n)
         c0, c1 = max(box[2] - k, 0), min(box[3] + k, n)
         step_max = float(self.config.step_max_m)
-        for _ in range(2):
+        _plane_fit(self.z_lo, self.sensed, k, r0, r1, c0, c1, self.cell_m, self._sat,
+                   self.slope_rad, self.rough_m, self._plane)
+        if _hazards(self.z_lo, self.z_hi, self.sensed, self._plane, r0, r1, c0, c1, step_max,
+                    False, self.step_m, self.obstacle):
             _plane_fit(self.z_lo, self.sensed & ~self.obstacle, k, r0, r1, c0, c1,
                        self.cell_m, self._sat, self.slope_rad, self.rough_m, self._plane)
-            if not _hazards(self.z_lo, self.z_hi, self.sensed, self._plane, r0, r1, c0, c1,
-                            step_max, self.step_m, self.obstacle):
-                break
+        _hazards(self.z_lo, self.z_hi, self.sensed, self._plane, r0, r1, c0, c1, step_max,
+                 True, self.step_m, self.obstacle)
         _steep_and_known(self.slope_rad, self.sensed, self.traversed, self.obstacle,
                          self._max_slope_rad, r0, r1, c0, c1, self.too_steep, self.known)
         win = (slice(r0, r1), slice(c0, c1))
@@ -384,14 +398,22 @@ class LocalMap:
     def slope_deg(self) -> np.ndarray:
         return np.degrees(self.slope_rad)
 
-    def new_hazards(self) -> np.ndarray:
-        """Site centres ``(k, 2)`` of the hazard cells (obstacles and too steep) not reported
-        before; they count as reported from now on."""
-        new = (self.obstacle | self.too_steep) & ~self._reported
+    def new_obstacles(self) -> np.ndarray:
+        """Site centres ``(k, 2)`` of the obstacle cells not reported before; they count as
+        reported from now on."""
+        new = self.obstacle & ~self._reported
         if not new.any():
             return np.zeros((0, 2))
         self._reported |= new
         return self.frame.rc_to_xy(np.argwhere(new))
+
+    def too_steep_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """True for the site points ``(k, 2)`` on too-steep cells (False off the window)."""
+        rc = self.frame.xy_to_rc(np.asarray(xy_m, dtype=np.float64).reshape(-1, 2))
+        ok = self.frame.inside_rc(rc)
+        out = np.zeros(len(rc), bool)
+        out[ok] = self.too_steep[rc[ok, 0], rc[ok, 1]]
+        return out
 
     def cell_of(self, xy_m: tuple[float, float]) -> tuple[int, int] | None:
         """The cell under ``xy_m``, or None off the window."""

@@ -16,6 +16,9 @@ and by the global cost-to-go from where it ends).
   clear, the turn the other way round; then the fan;
 - nothing clear: ``blocked`` (stop; the caller replans on the global map or recovers).
 
+Standing on too-steep ground already (``at``), the rover may drive over ground no steeper than
+that under it when it found itself there (plus the plane's scatter), to get off it.
+
 So the follower never cuts a corner the check forbids: the arc it would cut on is not clear.
 Units: m, s, rad; site frame.
 """
@@ -39,6 +42,9 @@ from planner.onboard.footprint import (
 )
 from planner.onboard.local_map import LocalMap
 
+# Standing on too-steep ground, ground up to this much steeper than it was under the rover
+# when it found itself there is let through (the local plane's own scatter, ~1 deg).
+ESCAPE_TOL_RAD = 0.035
 DEFAULT_KAPPAS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5, 0.75, -0.75, 1.0, -1.0,
                   1.5, -1.5, 2.5, -2.5)
 
@@ -92,8 +98,8 @@ class LocalPlanner:
         self.map = local_map
         self.footprint = footprint
         self.config = cfg = config or LocalPlannerConfig()
-        # The outline at half-cell spacing (see planner.onboard.footprint).
-        self.samples = footprint.outline(0.5 * local_map.cell_m)
+        # The outlines at half-cell spacing (see planner.onboard.footprint).
+        self.samples = footprint.check_samples(0.5 * local_map.cell_m)
         self._kappas = np.asarray(cfg.kappas, dtype=np.float64)
         self._one = np.zeros(1)
         self._clear = np.zeros(len(self._kappas))
@@ -104,12 +110,30 @@ class LocalPlanner:
         self._k1 = np.zeros(1)
         self._turn_step = math.radians(cfg.turn_step_deg)
         self._last_side = 0.0
+        self._steep = self._steep_src = local_map.too_steep
+        self._escape_rad: float | None = None
         self.counts = {"follow": 0, "arc": 0, "turn": 0, "blocked": 0}
 
     def _maps(self) -> tuple:
         m = self.map
+        if self._steep_src is not m.too_steep:  # the window moved since ``at``
+            self._steep = self._steep_src = m.too_steep
         cx, cy = m.frame.center_xy_m
-        return m.known, m.blocking, m.too_steep, cx, cy, m.cell_m
+        return m.known, m.blocking, self._steep, cx, cy, m.cell_m
+
+    def at(self, x: float, y: float) -> None:
+        """The rover is at ``(x, y)``: where it already stands on too-steep ground (a steep
+        landing site, say), ground no steeper than it was there is let through, so it can
+        drive off it (never onto anything steeper); elsewhere the limit is the map's."""
+        m = self.map
+        self._steep = self._steep_src = m.too_steep
+        rc = m.cell_of((x, y))
+        if rc is None or not m.too_steep[rc]:
+            self._escape_rad = None
+            return
+        if self._escape_rad is None:  # fixed when it found itself there: no ratchet up
+            self._escape_rad = float(m.slope_rad[rc]) + ESCAPE_TOL_RAD
+        self._steep = np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad
 
     def check_arc(self, x: float, y: float, yaw: float, kappa: float,
                   length_m: float) -> tuple[float, str]:
@@ -148,6 +172,7 @@ class LocalPlanner:
         module doc). ``heading_err_rad``: the turn the follower is making in place (signed);
         ``cost_to_go``: ``(A, 2)`` site points -> ``(A,)`` metres to the goal."""
         cfg = self.config
+        self.at(x, y)
         if turning:
             a, st = self.check_turn(x, y, yaw, heading_err_rad)
             if st == "clear":

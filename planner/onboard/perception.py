@@ -50,7 +50,8 @@ class Perception:
     it and beyond. ``goal_sites_xy_m``: ``(K, 2)`` every acceptable goal site (site m; the
     pit's rim goals), targets for ``retarget``; sites off the map are dropped (default: just
     the goal). ``footprint``: the rover's (default: 1 m x 0.96 m, as ``models/rover.xml``),
-    for the local planner; ``start_xy_m``: where the local map starts.
+    for the local planner; ``start_xy_m``: where the local map starts; ``steep_cost``: the
+    extra cost per metre of a global cell on ground the local map found too steep.
     """
 
     def __init__(self, prior_obstacle: np.ndarray, grid: GridFrame, goal_xy_m: np.ndarray,
@@ -61,7 +62,8 @@ class Perception:
                  soft_cost: float = 2.0, footprint: Footprint | None = None,
                  local_map: LocalMapConfig | None = None,
                  local_planner: LocalPlannerConfig | None = None,
-                 start_xy_m: tuple[float, float] | None = None) -> None:
+                 start_xy_m: tuple[float, float] | None = None,
+                 steep_cost: float = 5.0) -> None:
         self.grid = grid
         self.mpp = float(grid.mpp)
         self.map = RoverMap(prior_obstacle, grid, inflate_m, keep_near_xy_m, keep_near_cost,
@@ -74,6 +76,7 @@ class Perception:
         self.local = LocalMap(local_map, (float(start[0]), float(start[1])))
         self.footprint = footprint or Footprint(0.5, 0.48)
         self.motion = LocalPlanner(self.local, self.footprint, local_planner)
+        self.steep_cost = float(steep_cost)
 
     # ---- views -----------------------------------------------------------------------------
     @property
@@ -130,11 +133,26 @@ class Perception:
 
     def sense(self, points_m: np.ndarray, xy_m: tuple[float, float]) -> np.ndarray:
         """A scan from near ``xy_m``: every sensed point ``(K, 3)`` (site m; NaN rows for rays
-        that returned none) into the local map, its new hazard cells into the global map.
-        Returns the global cells whose cost changed."""
-        self.local.recentre(xy_m)
-        self.local.add_points(points_m)
-        return self.ingest(self.local.new_hazards())
+        that returned none) into the local map; its new obstacle cells into the global map as
+        hazards, and the global cells whose centre lies on too-steep ground made dearer by
+        ``steep_cost``. Returns the global cells whose cost changed."""
+        lm = self.local
+        lm.recentre(xy_m)
+        lm.add_points(points_m)
+        cells = self.ingest(lm.new_obstacles())
+        # Global cells under the local window whose centre the local map calls too steep.
+        x0, x1, y0, y1 = lm.frame.bounds_m
+        a = self.grid.xy_to_rc(np.array([[x0, y1], [x1, y0]]))
+        r0, r1 = max(int(a[0, 0]), 0), min(int(a[1, 0]) + 1, self.grid.rows)
+        c0, c1 = max(int(a[0, 1]), 0), min(int(a[1, 1]) + 1, self.grid.cols)
+        if r0 >= r1 or c0 >= c1:
+            return cells
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        rc = np.stack([rr.ravel(), cc.ravel()], axis=1)
+        steep = rc[lm.too_steep_at(self.grid.rc_to_xy(rc))]
+        dear = self.map.add_cost(steep, self.steep_cost)
+        self.planner.cells_changed(dear)
+        return np.concatenate([cells, dear]) if len(dear) else cells
 
     def stand(self, x_m: float, y_m: float, yaw_rad: float) -> None:
         """The rover stands here: the ground under its footprint is known."""

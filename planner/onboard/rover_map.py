@@ -208,6 +208,19 @@ class RoverMap:
             self.cells_blocked_by_detection += int(newly.sum())
         return np.stack([r, c], axis=1).astype(np.int64)
 
+    def add_cost(self, cells_rc: np.ndarray, cost: float) -> np.ndarray:
+        """Make cells ``(k, 2)`` cost at least ``cost`` extra per metre (steep ground the local
+        map found: dear, not impassable, so a route may still cross it where it must, e.g.
+        off a steep landing site; the local planner holds the hard limit). Returns the cells
+        whose cost rose."""
+        rc = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
+        rc = rc[self.frame.inside_rc(rc)]
+        extra = self.hazard_layer.extra
+        rc = rc[extra[rc[:, 0], rc[:, 1]] < cost] if len(rc) else rc
+        if len(rc):
+            extra[rc[:, 0], rc[:, 1]] = np.float32(cost)
+        return rc
+
     def veto(self, cells_rc: np.ndarray) -> np.ndarray:
         """Block cells ``(k, 2)`` the local planner found it cannot drive through (footprint
         and terrain checked on the local map). Returns those newly blocked."""
