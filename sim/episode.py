@@ -531,7 +531,6 @@ class Mission:
         the vetoes and replan."""
         rec, per = self.recovery, self.perception
         if rec.phase == "backoff":
-            per.motion.at(x, y)
             clear = per.motion.backoff_clear_m(x, y, yaw)
             v = rec.step(t, x, y, clear)
             if rec.phase == "backoff":

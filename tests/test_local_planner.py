@@ -164,7 +164,7 @@ def test_no_turn_in_place_into_a_rock_beside_the_rover():
 
 
 def test_boxed_in_is_blocked_and_backing_up_is_what_is_left():
-    ring = tuple((1.1 * math.cos(a), 1.1 * math.sin(a), 0.1)
+    ring = tuple((1.0 * math.cos(a), 1.0 * math.sin(a), 0.1)
                  for a in np.linspace(-2.0, 2.0, 14))
     lp = _planner(_ground(rocks=ring))
     f = PurePursuit(np.array([[0.0, 0.0], [10.0, 0.0]]))

@@ -17,7 +17,8 @@ and by the global cost-to-go from where it ends).
 - nothing clear: ``blocked`` (stop; the caller replans on the global map or recovers).
 
 Standing on too-steep ground already (``at``), the rover may drive over ground no steeper than
-that under it when it found itself there (plus the plane's scatter), to get off it.
+that under it when it found itself there (plus the plane's scatter), to get off it; standing
+with an obstacle inside its margin already (``squeeze``), a smaller margin is.
 
 So the follower never cuts a corner the check forbids: the arc it would cut on is not clear.
 Units: m, s, rad; site frame.
@@ -34,6 +35,7 @@ import numpy as np
 from planner.core.errors import InputError
 from planner.onboard.footprint import (
     CLEAR,
+    OBSTACLE,
     STATUS,
     Footprint,
     first_blocked,
@@ -42,6 +44,7 @@ from planner.onboard.footprint import (
 )
 from planner.onboard.local_map import LocalMap
 
+SQUEEZE_MARGIN_M = 0.08
 # Standing on too-steep ground, ground up to this much steeper than it was under the rover
 # when it found itself there is let through (the local plane's own scatter, ~1 deg).
 ESCAPE_TOL_RAD = 0.035
@@ -98,8 +101,15 @@ class LocalPlanner:
         self.map = local_map
         self.footprint = footprint
         self.config = cfg = config or LocalPlannerConfig()
-        # The outlines at half-cell spacing (see planner.onboard.footprint).
-        self.samples = footprint.check_samples(0.5 * local_map.cell_m)
+        # The outlines at half-cell spacing (see planner.onboard.footprint); squeezed: a
+        # smaller margin, still wider than the part of a rock's flank too low to be an
+        # obstacle cell.
+        self._normal = footprint.check_samples(0.5 * local_map.cell_m)
+        tight = Footprint(footprint.half_length_m, footprint.half_width_m,
+                          min(SQUEEZE_MARGIN_M, footprint.margin_m))
+        self._tight = tight.check_samples(0.5 * local_map.cell_m)
+        self.samples = self._normal
+        self.squeezed = False
         self._kappas = np.asarray(cfg.kappas, dtype=np.float64)
         self._one = np.zeros(1)
         self._clear = np.zeros(len(self._kappas))
@@ -112,7 +122,7 @@ class LocalPlanner:
         self._last_side = 0.0
         self._steep = self._steep_src = local_map.too_steep
         self._escape_rad: float | None = None
-        self.counts = {"follow": 0, "arc": 0, "turn": 0, "blocked": 0}
+        self.counts = {"follow": 0, "arc": 0, "turn": 0, "blocked": 0, "squeezed": 0}
 
     def _maps(self) -> tuple:
         m = self.map
@@ -135,6 +145,21 @@ class LocalPlanner:
             self._escape_rad = float(m.slope_rad[rc]) + ESCAPE_TOL_RAD
         self._steep = np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad
 
+    def squeeze(self, x: float, y: float, yaw: float) -> bool:
+        """Where the rover stands with an obstacle inside its margin already (seen late, or
+        the margin's cells quantised onto a rock's edge), every motion would fail the check
+        with the margin: check with the smaller ``SQUEEZE_MARGIN_M`` until it is clear again.
+        True if squeezed."""
+        self.samples = self._normal
+        known, obst, steep, cx, cy, cell = self._maps()
+        st = first_blocked(np.array([[x, y, yaw]]), self._normal, known, obst, steep, cx, cy,
+                           cell)[1]
+        self.squeezed = int(st) == OBSTACLE
+        if self.squeezed:
+            self.samples = self._tight
+            self.counts["squeezed"] += 1
+        return self.squeezed
+
     def check_arc(self, x: float, y: float, yaw: float, kappa: float,
                   length_m: float) -> tuple[float, str]:
         """How far (m) the footprint stays clear driving ``length_m`` (negative: backwards)
@@ -155,9 +180,10 @@ class LocalPlanner:
 
     def check_poses(self, poses: np.ndarray) -> tuple[int, str]:
         """The first of the poses ``(P, 3)`` (x, y, yaw; e.g. along the global route) whose
-        footprint is not clear and its status; ``(-1, "clear")`` when all are."""
+        footprint (with its margin) is not clear and its status; ``(-1, "clear")`` when all
+        are."""
         known, obst, steep, cx, cy, cell = self._maps()
-        i, st = first_blocked(np.ascontiguousarray(poses, dtype=np.float64), self.samples,
+        i, st = first_blocked(np.ascontiguousarray(poses, dtype=np.float64), self._normal,
                               known, obst, steep, cx, cy, cell)
         return int(i), STATUS[int(st)]
 
@@ -173,6 +199,7 @@ class LocalPlanner:
         ``cost_to_go``: ``(A, 2)`` site points -> ``(A,)`` metres to the goal."""
         cfg = self.config
         self.at(x, y)
+        self.squeeze(x, y, yaw)
         if turning:
             a, st = self.check_turn(x, y, yaw, heading_err_rad)
             if st == "clear":
@@ -231,7 +258,9 @@ class LocalPlanner:
 
     def backoff_clear_m(self, x: float, y: float, yaw: float) -> float:
         """How far (m, up to ``backoff_m``) the rover can back straight up with its footprint
-        clear."""
+        clear (squeezed, if it must be)."""
+        self.at(x, y)
+        self.squeeze(x, y, yaw)
         return self.check_arc(x, y, yaw, 0.0, -self.config.backoff_m)[0]
 
 

@@ -3,7 +3,8 @@ the route being followed.
 
 Newly blocked cells go to D* Lite's ``update_cells`` as the map finds them (``cells_blocked``);
 a replan moves the start to the rover's cell and repairs the search. The cell path is then
-simplified to waypoints by line of sight on the same obstacle mask (``planner.waypoints.
+simplified to waypoints by line of sight on the obstacle mask and the dearer band around
+hazards (``planner.waypoints.
 simplify``), so replanned routes are drawn like planned ones.
 
 A replan is needed when a cell blocked *after* the current route was set lies on the route
@@ -134,7 +135,9 @@ class Replanner:
         res = self._dstar.plan()
         if res.path is None:
             return ReplanResult(False, None, None, math.inf, res.expanded, start, escaped)
-        poly_rc = simplify(res.path, m.blocked, m.mpp)
+        # Line of sight over the blocked cells and the dearer band around hazards: a shortcut
+        # must not cut through the band the search paid to keep out of.
+        poly_rc = simplify(res.path, m.blocked | (m.hazard_layer.extra > 0), m.mpp)
         return ReplanResult(True, res.path, m.frame.rc_to_xy(poly_rc), float(res.cost_m),
                             int(res.expanded), start, escaped)
 
