@@ -44,7 +44,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Protocol, TypeVar
 
 import numpy as np
@@ -52,10 +51,17 @@ import numpy as np
 from planner.core.errors import InputError
 from planner.onboard.follower import PurePursuit
 from planner.onboard.footprint import Footprint
-from planner.onboard.perception import Perception, ReplanResult, polyline_length_m
+from planner.onboard.perception import Perception
 from planner.onboard.recovery import Recovery
 from sim import stop_rules
-from sim.arena import Rocks, TerrainPatch
+from sim.episode_report import (
+    _NO_CELLS,
+    _NO_POINTS,
+    _NO_XY,
+    MissionResult,
+    mission_result,
+    replan_record,
+)
 from sim.hidden_rocks import place_hidden_rocks
 from sim.interrupts import StopRequested
 from sim.mission_inputs import (
@@ -73,20 +79,7 @@ from sim.mission_setup import (
     reach_m,
     rover_geometry,
 )
-from sim.report import (
-    DECIMALS,
-    RayLog,
-    Replan,
-    RockLedger,
-    Route,
-    SimReport,
-    StepLog,
-    arena_section,
-    corridor_covers_track,
-    extra_section,
-    mission_passed,
-    verdict_reason,
-)
+from sim.report import RayLog, Replan, RockLedger, Route, StepLog
 from sim.sim_config import SimConfig
 from sim.stop_rules import Verdict
 from sim.world import RockTiles, World
@@ -102,10 +95,6 @@ STEPLOG_SLACK = 1.5
 STEPLOG_EXTRA_ROWS = 64
 PROGRESS_EVERY = 0.1  # a progress message at each tenth of the planned length
 REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
-REPLAN_LOG_POINTS = 16  # obstacle points of the scan kept in a replan record
-_NO_CELLS = np.zeros((0, 2), np.int64)
-_NO_XY = np.zeros((0, 2))
-_NO_POINTS = np.zeros((0, 3))
 
 R = TypeVar("R", covariant=True)
 
@@ -160,30 +149,6 @@ def run_episode(task: EpisodeTask[R]) -> R:
         p = task.world.rover.pose
         verdict = stop_rules.interrupted(who, (p.x, p.y), task.world.time_s)
     return task.report(verdict, time.perf_counter() - t0)
-
-
-@dataclass
-class MissionResult:
-    """Everything a run produced: the report and the records behind it."""
-
-    report: SimReport
-    steps: StepLog
-    rays: RayLog
-    routes: list[Route]
-    rocks: Rocks  # the arena's rocks (geoms rock_<i>)
-    rock_hidden: np.ndarray
-    rock_placed: np.ndarray
-    rock_on_route: np.ndarray
-    terrain: TerrainPatch
-
-
-def _replan_record(t: float, x: float, y: float, why: str, res: ReplanResult, old_rem: float,
-                   cells: np.ndarray = _NO_CELLS, cells_xy: np.ndarray = _NO_XY,
-                   points: np.ndarray = _NO_POINTS) -> Replan:
-    return Replan(t, x, y, why, cells.tolist(), np.round(cells_xy, DECIMALS).tolist(),
-                  np.round(points[:REPLAN_LOG_POINTS, :2], DECIMALS).tolist(), old_rem,
-                  polyline_length_m(res.polyline_xy_m) if res.ok else math.inf,
-                  res.expanded, res.cost_m, list(res.start_rc), res.escaped, res.ok)
 
 
 class Mission:
@@ -292,7 +257,8 @@ class Mission:
         self._cmd = (0.0, 0.0, 0.0)  # the last command: v (m/s), omega (rad/s), cross-track (m)
         self._scale = 1.0  # speed factor near hazards, refreshed at each scan
         self._route_checked = -1  # the scan whose route check last vetoed a cell
-        x, y, z, yaw, _, _ = self._rover.state()
+        x, y, z, yaw, tilt, _ = self._rover.state()
+        self.start_tilt_deg = math.degrees(tilt)
         self._last_xyz = (x, y, z)
         self._anchor = (x, y, w.time_s)  # where and when progress is measured from (stuck)
         # Scans are due on distance or heading change since the last one (or after
@@ -407,50 +373,9 @@ class Mission:
         self._observe()
 
     def report(self, verdict: Verdict, wall_s: float) -> MissionResult:
-        """Brake, and build the report (``sim.report``) and the result."""
-        cfg, per, g, led = self.cfg, self.perception, self.geometry, self.ledger
-        w = self.world
-        w.rover.hold()
-        sim_t = w.time_s - self._t0
-        p = w.rover.pose
-        reached = verdict.name == "goal_reached"
-        goal = verdict.site_xy_m if reached else self._goal
-        dgoal = math.hypot(goal[0] - p.x, goal[1] - p.y)
-        odo, req = self.odometer_m, float(self.inputs.requirement_m)
-        passed = mission_passed(reached, odo, req, len(led.collisions))
-        covered = corridor_covers_track(self.steps.x_m, self.steps.y_m, self.route0,
-                                        cfg.corridor_m,
-                                        reach_m(cfg.sensor.range_m, g["half_diagonal_m"]))
-        lm = per.local
-        report = SimReport(
-            verdict=verdict.name, passed=passed,
-            reason=verdict_reason(verdict.reason, reached, passed, odo, req), odometer_m=odo,
-            requirement_m=req, planned_length_m=self._planned_m, final_dist_to_goal_m=dgoal,
-            goal_tolerance_m=cfg.goal_tolerance_m, replans=self.replans,
-            hidden=led.hidden_section(self.placed_arc_m, reached, dgoal, goal),
-            detections=led.detections, collisions=led.collisions,
-            max_tilt_deg=math.degrees(self.max_tilt_rad), sim_time_s=sim_t, wall_time_s=wall_s,
-            real_time_factor=sim_t / wall_s if wall_s > 0 else math.inf,
-            physics_steps=self.n_ctrl * cfg.control_every, control_steps=self.n_ctrl,
-            scans=self.n_scan, terrain_source=self.inputs.terrain_source,
-            arena=arena_section(
-                self.crop_px, self.terrain, len(self.rocks), cfg.tile_m, self.worlds.built,
-                self.worlds.switches, self.worlds.most_rocks, self.truth_rocks_in_crop,
-                cfg.corridor_m, covered, self.rocks_cleared_at_lz, g["clearance_m"],
-                self.inflate_m, cfg.sensing, self.setup_wall_s),
-            seed=self.seed,
-            extra=extra_section(
-                len(self.routes), per.cells_blocked_by_detection, per.points_ingested,
-                per.goal_moves, per.goal_retargets, goal, self.route0[-1], len(per.goal_sites_rc),
-                (p.x, p.y), self.time_limit_s),
-            contacts=led.visibility_section(),
-            recovery={**self.recovery.summary(), "motions": dict(per.motion.counts),
-                      "vetoed_cells": per.map.vetoed,
-                      "local_map": {"cell_m": lm.cell_m, "side_cells": lm.n,
-                                    "points": lm.points_total, "recentred": lm.shifts}},
-        )
-        return MissionResult(report, self.steps, self.rays, self.routes, self.rocks,
-                             self.rock_hidden, self.rock_placed, self.rock_on_route, self.terrain)
+        """Brake, and build the report (``sim.episode_report``) and the result."""
+        self.world.rover.hold()
+        return mission_result(self, verdict, wall_s)
 
     # ---- the parts of the hooks ------------------------------------------------------------
     def _observe(self) -> None:
@@ -561,14 +486,14 @@ class Mission:
         old_rem = fol.length_m - fol.progress_m
         res = per.replan((x, y))
         cells = conflict[:REPLAN_LOG_CELLS]
-        self.replans.append(_replan_record(
+        self.replans.append(replan_record(
             t, x, y, why, res, old_rem, cells,
             per.grid.rc_to_xy(cells) if len(cells) else _NO_XY, pts))
         if not res.ok and per.retarget((x, y)) is not None:
             # The goal is cut off: aim at the nearest rim goal site still reachable on the
             # rover's map.
             res = per.replan((x, y))
-            self.replans.append(_replan_record(t, x, y, "goal_retarget", res, old_rem))
+            self.replans.append(replan_record(t, x, y, "goal_retarget", res, old_rem))
             gx, gy = per.goal_xy_m
             self._message(f"  goal cut off: retargeted to the rim goal site at ({gx:.1f}, "
                           f"{gy:.1f}) m, {math.dist(per.goal_xy_m, self.route0[-1]):.1f} m "

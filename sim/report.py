@@ -217,9 +217,9 @@ class SimReport:
     extra: dict[str, Any] = field(default_factory=dict)
     # Rocks touched by what the cameras had of them (RockLedger.visibility_section).
     contacts: dict[str, Any] = field(default_factory=dict)
-    # Back-off and re-scan recoveries (planner.onboard.recovery) and the local planner's
-    # motions by mode.
-    recovery: dict[str, Any] = field(default_factory=dict)
+    # The onboard navigation: back-off and re-scan recoveries (planner.onboard.recovery),
+    # the local planner's motions by mode, vetoes, the local map, the tilt at the start.
+    navigation: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

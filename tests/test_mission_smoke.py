@@ -75,6 +75,7 @@ def _dist_to_polyline(pts: np.ndarray, line: np.ndarray) -> np.ndarray:
 def test_reaches_the_goal_without_contact(run, site):
     _mission, res = run
     rep = res.report
+    assert rep.contacts["never_seen"] == 0 and rep.navigation["attempts"] == 0
     assert rep.verdict == "goal_reached", rep.reason
     assert rep.passed and not rep.collisions
     assert rep.final_dist_to_goal_m <= rep.goal_tolerance_m
@@ -84,7 +85,7 @@ def test_reaches_the_goal_without_contact(run, site):
     assert math.dist(route[0], route[-1]) < rep.odometer_m < 1.15 * rep.planned_length_m
     assert rep.odometer_m == pytest.approx(res.steps.odometer_m[-1])
     assert rep.verdict in VERDICTS and rep.sim_time_s > rep.planned_length_m / 0.5
-    # Scans come every 0.25 m of travel (or 5 deg of turn), not on a clock.
+    # Scans come every 0.25 m of travel (or 10 deg of turn), not on a clock.
     assert rep.odometer_m / 0.3 < rep.scans < rep.odometer_m / 0.2
     # The route crosses rock tiles: the state moved between tile worlds, and every rock the
     # rover could touch or see along its track was in the corridor of rock geoms.
@@ -172,6 +173,10 @@ def test_blind_rover_hits_a_placed_rock(site):
     assert rep.verdict == "collision" and not rep.passed
     assert blind.rock_placed[rep.collisions[0].rock]
     assert not rep.replans and rep.scans == 0
+    # Never scanned: the rock it hit was never in any field of view, and the report says so.
+    assert rep.collisions[0].visibility == "outside_fov"
+    assert rep.contacts["by_visibility"]["outside_fov"] == 1
+    assert rep.contacts["in_view_before_contact"] == 0
 
 
 def test_report_json_round_trip(run, tmp_path):

@@ -88,7 +88,7 @@ def test_a_ledge_above_clearance_is_gone_round_and_a_small_one_driven_over(heigh
         on = (st.x_m > -0.2) & (st.x_m < 3.2)
         assert on.any() and np.all(np.abs(st.y_m[on]) > 9.0)
         assert rep.odometer_m > 1.3 * rep.planned_length_m
-        assert rep.recovery["vetoed_cells"] + rep.extra["cells_blocked_by_detection"] > 0
+        assert rep.navigation["vetoed_cells"] + rep.extra["cells_blocked_by_detection"] > 0
 
 
 def _pocket() -> MissionInputs:
@@ -105,7 +105,7 @@ def test_stuck_recovery_frees_a_rover_wedged_in_a_pocket_of_rocks():
     res = Mission(_pocket(), hidden_rocks=0, seed=0, config=cfg).run()
     rep = res.report
     assert rep.verdict == "goal_reached" and rep.passed and not rep.collisions, rep.reason
-    assert rep.recovery["attempts"] >= 1 and max(rep.recovery["backed_m"]) > 0.3
+    assert rep.navigation["attempts"] >= 1 and max(rep.navigation["backed_m"]) > 0.3
     st = res.steps
     for i, (x, y, d) in enumerate(zip([1.15, 0.25, 0.25], [0.5, 1.55, -0.55], [0.6] * 3,
                                       strict=True)):
@@ -114,6 +114,6 @@ def test_stuck_recovery_frees_a_rover_wedged_in_a_pocket_of_rocks():
     # Without recoveries the same rover is stuck where it stands.
     cfg0 = SimConfig(lz_clear_m=0.0, recovery=RecoveryConfig(max_attempts=0))
     stuck = Mission(_pocket(), hidden_rocks=0, seed=0, config=cfg0).run().report
-    assert stuck.verdict == "stuck" and not stuck.passed and stuck.recovery["attempts"] == 0
+    assert stuck.verdict == "stuck" and not stuck.passed and stuck.navigation["attempts"] == 0
     assert stuck.odometer_m < 0.5
     assert math.isfinite(stuck.final_dist_to_goal_m)

@@ -17,7 +17,8 @@ and by the global cost-to-go from where it ends).
 - nothing clear: ``blocked`` (stop; the caller replans on the global map or recovers).
 
 Standing on too-steep ground already (``at``), the rover may drive over ground no steeper than
-that under it when it found itself there (plus the plane's scatter), to get off it; standing
+that under it when it found itself there (plus the plane's scatter), to get off it; ground it
+has stood on is never too steep for it (the way back is drivable); standing
 with an obstacle inside its margin already (``squeeze``), a smaller margin is.
 
 So the follower never cuts a corner the check forbids: the arc it would cut on is not clear.
@@ -127,7 +128,8 @@ class LocalPlanner:
     def _maps(self) -> tuple:
         m = self.map
         if self._steep_src is not m.too_steep:  # the window moved since ``at``
-            self._steep = self._steep_src = m.too_steep
+            self._steep_src = m.too_steep
+            self._steep = m.too_steep & ~m.traversed
         cx, cy = m.frame.center_xy_m
         return m.known, m.blocking, self._steep, cx, cy, m.cell_m
 
@@ -136,14 +138,16 @@ class LocalPlanner:
         landing site, say), ground no steeper than it was there is let through, so it can
         drive off it (never onto anything steeper); elsewhere the limit is the map's."""
         m = self.map
-        self._steep = self._steep_src = m.too_steep
+        self._steep_src = m.too_steep
+        # Where it has stood it can stand again (the way back is drivable).
+        self._steep = m.too_steep & ~m.traversed
         rc = m.cell_of((x, y))
         if rc is None or not m.too_steep[rc]:
             self._escape_rad = None
             return
         if self._escape_rad is None:  # fixed when it found itself there: no ratchet up
             self._escape_rad = float(m.slope_rad[rc]) + ESCAPE_TOL_RAD
-        self._steep = np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad
+        self._steep = (np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad) & ~m.traversed
 
     def squeeze(self, x: float, y: float, yaw: float) -> bool:
         """Where the rover stands with an obstacle inside its margin already (seen late, or
