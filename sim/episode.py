@@ -94,6 +94,9 @@ __all__ = ["SCENE_TERRAIN", "EpisodeTask", "Mission", "MissionInputs", "MissionR
 STEPLOG_SLACK = 1.5
 STEPLOG_EXTRA_ROWS = 64
 PROGRESS_EVERY = 0.1  # a progress message at each tenth of the planned length
+BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds blocked
+RETRACE_STEPS = 1200  # track kept for a back-off: the last minute of control steps
+RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
 REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
 
 R = TypeVar("R", covariant=True)
@@ -256,7 +259,6 @@ class Mission:
         self._next_report = PROGRESS_EVERY
         self._cmd = (0.0, 0.0, 0.0)  # the last command: v (m/s), omega (rad/s), cross-track (m)
         self._scale = 1.0  # speed factor near hazards, refreshed at each scan
-        self._route_checked = -1  # the scan whose route check last vetoed a cell
         x, y, z, yaw, tilt, _ = self._rover.state()
         self.start_tilt_deg = math.degrees(tilt)
         self._last_xyz = (x, y, z)
@@ -335,7 +337,8 @@ class Mission:
         if scanned:
             self._scan_at = (x, y, yaw, self.n_ctrl)
             per.stand(x, y, yaw)
-            pts = self._scan(t, x, y, "front")
+            # The pair looking the way it drives (the rear one when backing up).
+            pts = self._scan(t, x, y, "rear" if self._cmd[0] < 0 else "front")
             conflict = per.route_conflict(fol.progress_m)
             if len(conflict):
                 why = "detection"
@@ -360,6 +363,9 @@ class Mission:
         if mot.mode == "blocked":
             self._rover.hold()
             self._cmd = (0.0, 0.0, cmd.cross_track_m)
+            # The route cannot be driven from here: veto its next metres, so the replan
+            # after the back-off goes another way.
+            per.veto(fol.poses_ahead(BLOCKED_VETO_M, 0.5 * per.mpp)[:, :2])
             if self._start_recovery(t, x, y, f"no clear motion ({mot.status})"):
                 return None
             return self._after_recoveries(stop_rules.no_route(False, len(per.goal_sites_rc),
@@ -421,22 +427,28 @@ class Mission:
         return scan.points_m[above]
 
     def _route_blocked(self, x: float, y: float) -> bool:
-        """The route ahead checked with the footprint on the local map (once per scan): where
-        an obstacle or too steep ground stops it, the global cell there is vetoed. True if a
-        cell was."""
-        lp = self.perception.motion
-        poses = self._follower.poses_ahead(lp.config.fan_m, lp.config.ds_m)
+        """The route ahead checked with the footprint on the local map (once per scan): the
+        poses along it, and the turn in place at each sharp corner. Where an obstacle or too
+        steep ground stops it, the global cell there is vetoed. True if a cell was."""
+        lp, fol = self.perception.motion, self._follower
+        poses = fol.poses_ahead(lp.config.fan_m, lp.config.ds_m)
         if not len(poses):
             return False
         lp.at(x, y)
         i, status = lp.check_poses(poses)
-        if i < 0 or status not in ("obstacle", "too_steep"):
-            return False
-        return len(self.perception.veto(poses[i:i + 1, :2])) > 0
+        bad = [poses[i, :2]] if i >= 0 and status in ("obstacle", "too_steep") else []
+        for cx, cy, h_in, h_out in fol.corners_ahead(lp.config.fan_m):
+            turn = (h_out - h_in + math.pi) % (2.0 * math.pi) - math.pi
+            if lp.check_turn(cx, cy, h_in, turn)[1] in ("obstacle", "too_steep"):
+                bad.append(np.array([cx, cy]))  # no room to turn there
+        return bool(bad) and len(self.perception.veto(np.array(bad))) > 0
 
     def _start_recovery(self, t: float, x: float, y: float, why: str) -> bool:
-        """Begin a back-off and re-scan; False when none is left."""
-        if not self.recovery.start(t, x, y, why):
+        """Begin a back-off along the recent track and a re-scan; False when none is left."""
+        n = len(self.steps)
+        k = max(n - RETRACE_STEPS, 0)
+        if not self.recovery.start(t, x, y, why, np.stack([self.steps.x_m[k:n],
+                                                           self.steps.y_m[k:n]], axis=1)):
             return False
         self._message(f"  recovery {len(self.recovery.records)} of "
                       f"{self.recovery.config.max_attempts} at ({x:.1f}, {y:.1f}) m: {why}")
@@ -451,21 +463,25 @@ class Mission:
                        verdict.where_xy_m, verdict.t_s, verdict.site_xy_m)
 
     def _recover(self, t: float, x: float, y: float, yaw: float) -> Verdict | None:
-        """One control step of a recovery: back straight up while the footprint is clear
-        behind (scanning with the rear pair as it goes), then scan with both pairs, lift
-        the vetoes and replan."""
+        """One control step of a recovery: back up along the track while the footprint is
+        clear behind (scanning with the rear pair as it goes), then scan with both pairs and
+        replan (the vetoes stay: the way that stopped it is not planned again)."""
         rec, per = self.recovery, self.perception
         if rec.phase == "backoff":
-            clear = per.motion.backoff_clear_m(x, y, yaw)
-            v = rec.step(t, x, y, clear)
+            v, w = rec.step(t, x, y, yaw, math.inf)
+            if rec.phase == "backoff":
+                # The way back, or the nearest reverse arc clear behind.
+                kappa, clear = per.motion.reverse_arc(x, y, yaw, w / v, RETRACE_CHECK_M)
+                v, _ = rec.step(t, x, y, yaw, clear)
+                w = v * kappa
             if rec.phase == "backoff":
                 sx, sy, _, _ = self._scan_at
                 if math.hypot(x - sx, y - sy) >= self._scan_m:
                     self._scan_at = (x, y, yaw, self.n_ctrl)
                     per.stand(x, y, yaw)
                     self._scan(t, x, y, "rear")
-                self._cmd = (v, 0.0, self._cmd[2])
-                self._rover.drive(v, 0.0)
+                self._cmd = (v, w, self._cmd[2])
+                self._rover.drive(v, w)
                 return None
         self._rover.hold()
         self._cmd = (0.0, 0.0, self._cmd[2])
@@ -473,7 +489,6 @@ class Mission:
         for cam in ("front", "rear"):
             self._scan(t, x, y, cam)
         self._scan_at = (x, y, yaw, self.n_ctrl)
-        per.clear_vetoes()
         rec.finish()
         self._anchor = (x, y, t)
         return self._replan(t, x, y, "recovery", _NO_CELLS, _NO_POINTS)
@@ -498,6 +513,10 @@ class Mission:
             self._message(f"  goal cut off: retargeted to the rim goal site at ({gx:.1f}, "
                           f"{gy:.1f}) m, {math.dist(per.goal_xy_m, self.route0[-1]):.1f} m "
                           f"from the planned goal")
+        if not res.ok and per.clear_vetoes():
+            # Last resort before a recovery: the vetoes may have shut the only way.
+            res = per.replan((x, y))
+            self.replans.append(replan_record(t, x, y, "vetoes_lifted", res, old_rem))
         verdict = stop_rules.no_route(res.ok, len(per.goal_sites_rc), (x, y), t)
         if verdict is not None:
             if self._start_recovery(t, x, y, "no route"):

@@ -163,28 +163,50 @@ def test_no_turn_in_place_into_a_rock_beside_the_rover():
         assert lp.check_turn(0.0, 0.0, 0.0, math.copysign(m.clear_m, m.omega_rad_s))[1] == "clear"
 
 
-def test_boxed_in_is_blocked_and_backing_up_is_what_is_left():
-    ring = tuple((1.0 * math.cos(a), 1.0 * math.sin(a), 0.1)
-                 for a in np.linspace(-2.0, 2.0, 14))
-    lp = _planner(_ground(rocks=ring))
+def test_boxed_in_ahead_it_backs_out_and_boxed_in_all_round_it_is_blocked():
+    """Rocks ahead and beside, the way behind open: no forward arc or turn is clear, so it
+    backs out on a reverse arc that is. Rocks all round: blocked."""
     f = PurePursuit(np.array([[0.0, 0.0], [10.0, 0.0]]))
+    front = tuple((1.0 * math.cos(a), 1.0 * math.sin(a), 0.1) for a in np.linspace(-2, 2, 14))
+    lp = _planner(_ground(rocks=front))
+    assert all(lp.check_arc(0.0, 0.0, 0.0, k, 0.4)[1] != "clear" for k in lp.config.kappas)
     m = lp.filter(0.0, 0.0, 0.0, 0.5, 0.0, False, 0.0, 0.5, 0.6, f.cost_to_go)
-    assert m.mode == "blocked" and m.v_m_s == 0.0 and m.omega_rad_s == 0.0
+    assert m.mode == "reverse" and m.v_m_s < 0 and m.clear_m >= lp.config.min_clear_m
+    assert lp.check_arc(0.0, 0.0, 0.0, m.kappa, -m.clear_m)[1] == "clear"
     assert lp.backoff_clear_m(0.0, 0.0, 0.0) == pytest.approx(lp.config.backoff_m)
+    ring = tuple((1.0 * math.cos(a), 1.0 * math.sin(a), 0.1)
+                 for a in np.linspace(0.0, 2 * math.pi, 24, endpoint=False))
+    boxed = _planner(_ground(rocks=ring))
+    m = boxed.filter(0.0, 0.0, 0.0, 0.5, 0.0, False, 0.0, 0.5, 0.6, f.cost_to_go)
+    assert m.mode == "blocked" and m.v_m_s == 0.0 and m.omega_rad_s == 0.0
+    assert boxed.backoff_clear_m(0.0, 0.0, 0.0) < 0.4
 
 
-def test_recovery_backs_off_then_rescans_and_is_bounded():
-    rec = Recovery(RecoveryConfig(max_attempts=2, backoff_m=0.8, speed_m_s=0.2))
-    assert not rec.active and rec.step(0.0, 0.0, 0.0, 1.0) == 0.0
-    assert rec.start(10.0, 0.0, 0.0, "no progress") and rec.phase == "backoff"
-    assert rec.step(10.0, 0.0, 0.0, 1.0) == pytest.approx(-0.2)
-    assert rec.step(12.0, -0.5, 0.0, 1.0) == pytest.approx(-0.2)
-    assert rec.step(14.0, -0.81, 0.0, 1.0) == 0.0 and rec.phase == "rescan"
+def test_recovery_retraces_the_track_then_rescans_and_is_bounded():
+    """The back-off follows the way the rover came (here round a left bend), stops where
+    the footprint behind is not clear or after its distance, and the attempts are bounded."""
+    rec = Recovery(RecoveryConfig(max_attempts=2, backoff_m=1.0, speed_m_s=0.2))
+    assert not rec.active and rec.step(0.0, 0.0, 0.0, 0.0, 1.0) == (0.0, 0.0)
+    # It came east along y = 0, then bent north to (1, 1), facing north.
+    track = np.array([[-2.0, 0.0], [-1.0, 0.0], [0.0, 0.0], [0.7, 0.3], [1.0, 1.0]])
+    assert rec.start(10.0, 1.0, 1.0, "no progress", track) and rec.phase == "backoff"
+    x, y, yaw, t = 1.0, 1.0, math.pi / 2, 10.0
+    while rec.phase == "backoff":
+        v, w = rec.step(t, x, y, yaw, 1.0)
+        if rec.phase != "backoff":
+            break
+        assert v == pytest.approx(-0.2)
+        x, y, yaw = _step(x, y, yaw, v, w)
+        t += DT
+    assert rec.records[0].backed_m == pytest.approx(1.0, abs=0.05)
+    # Back along the bend: south and west of where it stopped, near the track.
+    d = np.hypot(*(track[2:] - [x, y]).T).min()
+    assert x < 0.9 and y < 0.5 and d < 0.3
     rec.finish()
-    assert not rec.active and rec.records[0].backed_m == pytest.approx(0.81)
+    assert not rec.active
     # Nothing clear behind: the back-off ends at once.
     assert rec.start(20.0, 5.0, 5.0, "no route")
-    assert rec.step(20.0, 5.0, 5.0, 0.05) == 0.0 and rec.phase == "rescan"
+    assert rec.step(20.0, 5.0, 5.0, 0.0, 0.05) == (0.0, 0.0) and rec.phase == "rescan"
     rec.finish()
     assert rec.attempts_left == 0 and not rec.start(30.0, 0.0, 0.0, "again")
     assert rec.summary()["attempts"] == 2

@@ -6,8 +6,6 @@ and without recoveries the same rover is stuck."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -115,5 +113,5 @@ def test_stuck_recovery_frees_a_rover_wedged_in_a_pocket_of_rocks():
     cfg0 = SimConfig(lz_clear_m=0.0, recovery=RecoveryConfig(max_attempts=0))
     stuck = Mission(_pocket(), hidden_rocks=0, seed=0, config=cfg0).run().report
     assert stuck.verdict == "stuck" and not stuck.passed and stuck.navigation["attempts"] == 0
-    assert stuck.odometer_m < 0.5
-    assert math.isfinite(stuck.final_dist_to_goal_m)
+    # It tried (three-point turns into the pocket's mouth) but never got out of the pocket.
+    assert stuck.final_dist_to_goal_m > 18.0

@@ -176,6 +176,20 @@ class PurePursuit:
         return np.column_stack([self._points_at(s), np.arctan2(self._seg[i, 1],
                                                                self._seg[i, 0])])
 
+    def corners_ahead(self, length_m: float) -> np.ndarray:
+        """The sharp vertices (turning by more than ``corner_deg``, where the rover turns in
+        place) within ``length_m`` ahead of the last projection, ``(k, 4)``: x, y, heading of
+        the leg in, heading of the leg out."""
+        s0 = self._s_proj
+        inner = self._s[1:-1]
+        k = np.flatnonzero((inner > s0) & (inner <= s0 + length_m))
+        if not len(k):
+            return np.zeros((0, 4))
+        h = np.arctan2(self._seg[:, 1], self._seg[:, 0])
+        turn = np.abs((h[k + 1] - h[k] + np.pi) % (2 * np.pi) - np.pi)
+        k = k[turn > math.radians(self.config.corner_deg)]
+        return np.column_stack([self.path[k + 1], h[k], h[k + 1]])
+
     def _segment_of(self, s: np.ndarray) -> np.ndarray:
         return np.clip(np.searchsorted(self._s, s, side="right") - 1, 0, len(self._seg) - 1)
 

@@ -11,7 +11,9 @@ and by the global cost-to-go from where it ends).
   part (the caller's function of site points: the global route's), plus ``w_short`` per
   metre it is not clear, ``w_turn`` per unit of curvature away from the follower's arc,
   ``w_terrain`` per radian of mean slope (and metre of roughness), and ``w_switch`` when it
-  bends the other way from the arc chosen last (no dithering between two gaps);
+  bends the other way from the arc chosen last (no dithering between two gaps). The same
+  arcs driven backwards (``reverse_m``, ``w_reverse`` a metre dearer) are candidates too:
+  with the route behind and no room to turn in place, a three-point turn (``reverse``);
 - a turn in place: the sweep of the footprint through the turn is checked; when it is not
   clear, the turn the other way round; then the fan;
 - nothing clear: ``blocked`` (stop; the caller replans on the global map or recovers).
@@ -19,7 +21,8 @@ and by the global cost-to-go from where it ends).
 Standing on too-steep ground already (``at``), the rover may drive over ground no steeper than
 that under it when it found itself there (plus the plane's scatter), to get off it; ground it
 has stood on is never too steep for it (the way back is drivable); standing
-with an obstacle inside its margin already (``squeeze``), a smaller margin is.
+with an obstacle inside its margin already (``squeeze``), a smaller margin is, for motions that
+end clear of it with the full margin (out of the tight spot, never further in).
 
 So the follower never cuts a corner the check forbids: the arc it would cut on is not clear.
 Units: m, s, rad; site frame.
@@ -39,6 +42,7 @@ from planner.onboard.footprint import (
     OBSTACLE,
     STATUS,
     Footprint,
+    arc_pose,
     first_blocked,
     sweep_arcs,
     sweep_turn,
@@ -46,6 +50,7 @@ from planner.onboard.footprint import (
 from planner.onboard.local_map import LocalMap
 
 SQUEEZE_MARGIN_M = 0.08
+REVERSE_SPEED = 0.5  # backwards at this fraction of the arcs' speed (the rear pair looks back)
 # Standing on too-steep ground, ground up to this much steeper than it was under the rover
 # when it found itself there is let through (the local plane's own scatter, ~1 deg).
 ESCAPE_TOL_RAD = 0.035
@@ -68,22 +73,26 @@ class LocalPlannerConfig:
     w_turn: float = 0.3
     w_terrain: float = 2.0
     w_switch: float = 0.5
+    reverse_m: float = 1.0
+    w_reverse: float = 1.0
     backoff_m: float = 0.8
 
     def __post_init__(self) -> None:
         if not (self.check_m > 0 and self.fan_m >= self.check_m and 0 < self.ds_m <= 0.5
                 and len(self.kappas) >= 3 and 0 < self.min_clear_m <= self.fan_m
                 and 0 < self.turn_step_deg <= 30 and 0 < self.arc_speed_scale <= 1
-                and min(self.w_short, self.w_turn, self.w_terrain, self.w_switch) >= 0
-                and self.backoff_m > 0):
+                and min(self.w_short, self.w_turn, self.w_terrain, self.w_switch,
+                        self.w_reverse) >= 0
+                and self.reverse_m > 0 and self.backoff_m > 0):
             raise InputError(f"local planner: out of range values in {self}")
 
 
 @dataclass(frozen=True)
 class Motion:
-    """What the wheels get: forward speed (m/s), yaw rate (rad/s), and why: ``mode``
-    (``follow`` | ``arc`` | ``turn`` | ``blocked``), the curvature driven (1/m; 0 when
-    turning), how far it was clear (m), and the check's status where it stopped."""
+    """What the wheels get: forward speed (m/s, negative backwards), yaw rate (rad/s), and
+    why: ``mode`` (``follow`` | ``arc`` | ``reverse`` | ``turn`` | ``blocked``), the curvature
+    driven (1/m; 0 when turning), how far it was clear (m), and the check's status where it
+    stopped."""
 
     v_m_s: float
     omega_rad_s: float
@@ -116,6 +125,9 @@ class LocalPlanner:
         self._clear = np.zeros(len(self._kappas))
         self._status = np.zeros(len(self._kappas), dtype=np.int64)
         self._cost = np.zeros(len(self._kappas))
+        self._rclear = np.zeros(len(self._kappas))
+        self._rstatus = np.zeros(len(self._kappas), dtype=np.int64)
+        self._rcost = np.zeros(len(self._kappas))
         self._c1 = np.zeros(1)
         self._s1 = np.zeros(1, dtype=np.int64)
         self._k1 = np.zeros(1)
@@ -123,7 +135,8 @@ class LocalPlanner:
         self._last_side = 0.0
         self._steep = self._steep_src = local_map.too_steep
         self._escape_rad: float | None = None
-        self.counts = {"follow": 0, "arc": 0, "turn": 0, "blocked": 0, "squeezed": 0}
+        self.counts = {"follow": 0, "arc": 0, "reverse": 0, "turn": 0, "blocked": 0,
+                       "squeezed": 0}
 
     def _maps(self) -> tuple:
         m = self.map
@@ -206,18 +219,18 @@ class LocalPlanner:
         self.squeeze(x, y, yaw)
         if turning:
             a, st = self.check_turn(x, y, yaw, heading_err_rad)
-            if st == "clear":
+            if st == "clear" and self._escapes(x, y, yaw + heading_err_rad):
                 return self._count(Motion(v_m_s, omega_rad_s, "follow", 0.0, a, st))
             other = heading_err_rad - math.copysign(2.0 * math.pi, heading_err_rad)
             b, st2 = self.check_turn(x, y, yaw, other)
-            if st2 == "clear":
+            if st2 == "clear" and self._escapes(x, y, yaw + other):
                 w = math.copysign(abs(omega_rad_s), other)
                 return self._count(Motion(0.0, w, "turn", 0.0, b, st2))
             return self._fan(x, y, yaw, 0.0, v_max_m_s, omega_max_rad_s, cost_to_go,
                              heading_err_rad, st)
         kappa = omega_rad_s / v_m_s if v_m_s > 1e-6 else 0.0
         clear, st = self.check_arc(x, y, yaw, kappa, cfg.check_m)
-        if st == "clear":
+        if st == "clear" and self._escapes(*arc_pose(x, y, yaw, kappa, clear)):
             return self._count(Motion(v_m_s, omega_rad_s, "follow", kappa, clear, st))
         return self._fan(x, y, yaw, kappa, v_max_m_s, omega_max_rad_s, cost_to_go,
                          heading_err_rad, st)
@@ -230,42 +243,95 @@ class LocalPlanner:
         sweep_arcs(x, y, yaw, self._kappas, cfg.fan_m, cfg.ds_m, self.samples, known, obst,
                    steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell, self._clear,
                    self._status, self._cost)
-        ok = self._clear >= cfg.min_clear_m
-        if ok.any():
-            k = self._kappas[ok]
-            ell = self._clear[ok]
-            ends = _arc_ends(x, y, yaw, k, ell)
-            score = (cost_to_go(ends) + cfg.w_short * (cfg.fan_m - ell)
-                     + cfg.w_turn * np.abs(k - kappa_cmd) + cfg.w_terrain * self._cost[ok]
-                     + cfg.w_switch * ((np.sign(k) * self._last_side) < 0))
+        fwd = self._candidates(x, y, yaw, self._clear, cfg.fan_m)
+        # Backwards too (a three-point turn where the route is behind and there is no room to
+        # turn in place), dearer by w_reverse a metre.
+        sweep_arcs(x, y, yaw, self._kappas, -cfg.reverse_m, cfg.ds_m, self.samples, known,
+                   obst, steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell,
+                   self._rclear, self._rstatus, self._rcost)
+        rev = self._candidates(x, y, yaw, self._rclear, cfg.reverse_m, sign=-1.0)
+        best: tuple[float, float, float, float, str] | None = None  # score, kappa, ell, sgn, st
+        for ok, clear, status, cost, full, sgn in (
+                (fwd, self._clear, self._status, self._cost, cfg.fan_m, 1.0),
+                (rev, self._rclear, self._rstatus, self._rcost, cfg.reverse_m, -1.0)):
+            if not ok.any():
+                continue
+            k, ell = self._kappas[ok], clear[ok]
+            score = (cost_to_go(_arc_ends(x, y, yaw, k, sgn * ell))
+                     + cfg.w_short * (full - ell) + cfg.w_turn * np.abs(k - kappa_cmd)
+                     + cfg.w_terrain * cost[ok]
+                     + cfg.w_switch * ((np.sign(k) * self._last_side) < 0)
+                     + (cfg.w_reverse * ell if sgn < 0 else 0.0))
             j = int(np.argmin(score))
-            kap = float(k[j])
+            if best is None or score[j] < best[0]:
+                best = (float(score[j]), float(k[j]), float(ell[j]), sgn,
+                        STATUS[int(status[ok][j])])
+        if best is not None:
+            _, kap, ell, sgn, st = best
             self._last_side = float(np.sign(kap)) if kap else self._last_side
-            v = cfg.arc_speed_scale * v_max
+            v = cfg.arc_speed_scale * v_max * (1.0 if sgn > 0 else REVERSE_SPEED)
             if abs(v * kap) > omega_max:
                 v = omega_max / abs(kap)
-            st = STATUS[int(self._status[ok][j])]
-            return self._count(Motion(v, v * kap, "arc", kap, float(ell[j]), st))
+            v *= sgn
+            return self._count(Motion(v, v * kap, "arc" if sgn > 0 else "reverse", kap, ell,
+                                      st))
         # No arc gets anywhere: turn in place towards the route where that sweep is clear.
         want = heading_err if abs(heading_err) > 1e-3 else math.pi / 4
         for dyaw in (want, want - math.copysign(2.0 * math.pi, want)):
             step = math.copysign(min(abs(dyaw), math.pi / 4), dyaw)
             a, st = self.check_turn(x, y, yaw, step)
-            if st == "clear":
+            if st == "clear" and self._escapes(x, y, yaw + step):
                 return self._count(Motion(0.0, math.copysign(omega_max, dyaw), "turn", 0.0,
                                           a, st))
         return self._count(Motion(0.0, 0.0, "blocked", 0.0, 0.0, why))
+
+    def _candidates(self, x: float, y: float, yaw: float, clear: np.ndarray, full: float,
+                    sign: float = 1.0) -> np.ndarray:
+        """Arcs of the fan clear for at least ``min_clear_m`` (and, squeezed, ending out of
+        the tight spot); ``sign`` -1: driven backwards."""
+        ok = clear >= min(self.config.min_clear_m, full)
+        if self.squeezed:
+            for a in np.flatnonzero(ok):
+                ok[a] = self._escapes(*arc_pose(x, y, yaw, float(self._kappas[a]),
+                                                sign * float(clear[a])))
+        return ok
+
+    def _escapes(self, x: float, y: float, yaw: float) -> bool:
+        """Squeezed, a motion must end where the footprint with its full margin is clear (out
+        of the tight spot, not further into it); otherwise any end will do."""
+        if not self.squeezed:
+            return True
+        known, obst, steep, cx, cy, cell = self._maps()
+        return int(first_blocked(np.array([[x, y, yaw]]), self._normal, known, obst, steep,
+                                 cx, cy, cell)[0]) < 0
 
     def _count(self, m: Motion) -> Motion:
         self.counts[m.mode] += 1
         return m
 
-    def backoff_clear_m(self, x: float, y: float, yaw: float) -> float:
-        """How far (m, up to ``backoff_m``) the rover can back straight up with its footprint
-        clear (squeezed, if it must be)."""
+    def reverse_arc(self, x: float, y: float, yaw: float, kappa: float,
+                    length_m: float) -> tuple[float, float]:
+        """The reverse arc to back up on: of curvature ``kappa`` (the way back) or, when that
+        is not clear for ``length_m``, the nearest one of the fan that is; ``(curvature,
+        clear m)``, the latter 0 when none is clear at all."""
         self.at(x, y)
         self.squeeze(x, y, yaw)
-        return self.check_arc(x, y, yaw, 0.0, -self.config.backoff_m)[0]
+        best = (kappa, 0.0)
+        for k in sorted(np.r_[kappa, self._kappas + kappa], key=lambda v: abs(v - kappa)):
+            clear = self.check_arc(x, y, yaw, float(k), -length_m)[0]
+            if clear >= length_m - 1e-9:
+                return float(k), clear
+            if clear > best[1]:
+                best = (float(k), clear)
+        return best
+
+    def backoff_clear_m(self, x: float, y: float, yaw: float, kappa: float = 0.0,
+                        length_m: float | None = None) -> float:
+        """How far (m, up to ``length_m``, default ``backoff_m``) the rover can back up on an
+        arc of curvature ``kappa`` with its footprint clear (squeezed, if it must be)."""
+        self.at(x, y)
+        self.squeeze(x, y, yaw)
+        return self.check_arc(x, y, yaw, kappa, -(length_m or self.config.backoff_m))[0]
 
 
 def _arc_ends(x: float, y: float, yaw: float, kappa: np.ndarray, s: np.ndarray) -> np.ndarray:
