@@ -307,6 +307,7 @@ class LocalMap:
         self.frame = GridFrame((n, n), self.cell_m, self._lattice(center_xy_m))
         self.points_total = 0
         self.shifts = 0
+        self.version = 0  # bumped by every change (readers cache what they derive)
 
     # ---- geometry ----------------------------------------------------------------------------
     def _lattice(self, xy: tuple[float, float]) -> tuple[float, float]:
@@ -339,6 +340,7 @@ class LocalMap:
             setattr(self, name, out)
         self.frame = GridFrame((n, n), self.cell_m, new)
         self.shifts += 1
+        self.version += 1
         return True
 
     # ---- filling -----------------------------------------------------------------------------
@@ -358,6 +360,7 @@ class LocalMap:
             return None
         b = (int(box[0]), int(box[1]), int(box[2]), int(box[3]))
         self._evaluate(b)
+        self.version += 1
         return b
 
     def mark_traversed(self, x_m: float, y_m: float, yaw_rad: float, half_length_m: float,
@@ -369,6 +372,7 @@ class LocalMap:
         _traverse(float(x_m), float(y_m), float(yaw_rad), float(half_length_m),
                   float(half_width_m), cx, cy, self.cell_m, self.traversed, self.known,
                   self.blocking)
+        self.version += 1
 
     def _evaluate(self, box: tuple[int, int, int, int]) -> None:
         """Plane, slope, roughness, steps and hazards of the cells within the window's reach
@@ -416,8 +420,12 @@ class LocalMap:
         return out
 
     def cell_of(self, xy_m: tuple[float, float]) -> tuple[int, int] | None:
-        """The cell under ``xy_m``, or None off the window."""
-        rc = self.frame.xy_to_rc(np.asarray(xy_m, dtype=np.float64))
-        if not self.frame.inside_rc(rc):
+        """The cell under ``xy_m``, or None off the window (``GridFrame.xy_to_rc`` on two
+        floats: this runs every control step)."""
+        cx, cy = self.frame.center_xy_m
+        half = (self.n - 1) / 2.0
+        c = round((xy_m[0] - cx) / self.cell_m + half)
+        r = round(half - (xy_m[1] - cy) / self.cell_m)
+        if not (0 <= r < self.n and 0 <= c < self.n):
             return None
-        return int(rc[0]), int(rc[1])
+        return r, c

@@ -44,6 +44,7 @@ from planner.onboard.footprint import (
     Footprint,
     arc_pose,
     first_blocked,
+    pose_status,
     sweep_arcs,
     sweep_turn,
 )
@@ -134,6 +135,7 @@ class LocalPlanner:
         self._turn_step = math.radians(cfg.turn_step_deg)
         self._last_side = 0.0
         self._steep = self._steep_src = local_map.too_steep
+        self._steep_key: tuple[int, float | None] = (-1, None)
         self._escape_rad: float | None = None
         self.counts = {"follow": 0, "arc": 0, "reverse": 0, "turn": 0, "blocked": 0,
                        "squeezed": 0}
@@ -151,16 +153,22 @@ class LocalPlanner:
         landing site, say), ground no steeper than it was there is let through, so it can
         drive off it (never onto anything steeper); elsewhere the limit is the map's."""
         m = self.map
-        self._steep_src = m.too_steep
-        # Where it has stood it can stand again (the way back is drivable).
-        self._steep = m.too_steep & ~m.traversed
         rc = m.cell_of((x, y))
-        if rc is None or not m.too_steep[rc]:
+        on_steep = rc is not None and bool(m.too_steep[rc])
+        if not on_steep:
             self._escape_rad = None
-            return
-        if self._escape_rad is None:  # fixed when it found itself there: no ratchet up
+        elif self._escape_rad is None:  # fixed when it found itself there: no ratchet up
             self._escape_rad = float(m.slope_rad[rc]) + ESCAPE_TOL_RAD
-        self._steep = (np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad) & ~m.traversed
+        key = (m.version, self._escape_rad)
+        if key == self._steep_key and self._steep_src is m.too_steep:
+            return  # nothing changed since the last call
+        self._steep_key, self._steep_src = key, m.too_steep
+        # Where it has stood it can stand again (the way back is drivable).
+        if self._escape_rad is None:
+            self._steep = m.too_steep & ~m.traversed
+        else:
+            self._steep = ((np.nan_to_num(m.slope_rad, nan=0.0) > self._escape_rad)
+                           & ~m.traversed)
 
     def squeeze(self, x: float, y: float, yaw: float) -> bool:
         """Where the rover stands with an obstacle inside its margin already (seen late, or
@@ -169,8 +177,7 @@ class LocalPlanner:
         True if squeezed."""
         self.samples = self._normal
         known, obst, steep, cx, cy, cell = self._maps()
-        st = first_blocked(np.array([[x, y, yaw]]), self._normal, known, obst, steep, cx, cy,
-                           cell)[1]
+        st = pose_status(x, y, yaw, self._normal, known, obst, steep, cx, cy, cell)
         self.squeezed = int(st) == OBSTACLE
         if self.squeezed:
             self.samples = self._tight
