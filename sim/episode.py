@@ -368,8 +368,7 @@ class Mission:
             per.veto(fol.poses_ahead(BLOCKED_VETO_M, 0.5 * per.mpp)[:, :2])
             if self._start_recovery(t, x, y, f"no clear motion ({mot.status})"):
                 return None
-            return self._after_recoveries(stop_rules.no_route(False, len(per.goal_sites_rc),
-                                                              (x, y), t))
+            return self._after_recoveries(stop_rules.boxed_in(mot.status, (x, y), t))
         self._cmd = (mot.v_m_s, mot.omega_rad_s, cmd.cross_track_m)
         self._rover.drive(mot.v_m_s, mot.omega_rad_s)  # also bounds the wheel servos' windup
         return None

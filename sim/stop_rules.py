@@ -4,7 +4,8 @@ times, distances, contacts), each returning a ``Verdict`` when it ends the episo
 
 The episode (``sim.episode.Mission.should_terminate``) applies them at the control rate in the
 order: ``collision``, ``goal_reached``, ``tipped_over``, ``stuck``, ``time_limit``; ``no_route``
-after a failed replan, ``interrupted`` when a stop is requested. Whether the run *passes* is a
+after a failed replan and ``boxed_in`` when no motion is clear (each once no recovery is
+left), ``interrupted`` when a stop is requested. Whether the run *passes* is a
 separate rule on the whole run (``sim.report.mission_passed``).
 
 Units: m, s, rad (degrees only in messages).
@@ -120,6 +121,14 @@ def no_route(route_found: bool, n_goal_sites: int, xy_m: tuple[float, float],
                    f"no collision-free route to the goal or any of the {n_goal_sites} rim goal "
                    f"sites in the map from ({xy_m[0]:.1f}, {xy_m[1]:.1f}) m on the rover's map",
                    xy_m, t_s)
+
+
+def boxed_in(status: str, xy_m: tuple[float, float], t_s: float) -> Verdict:
+    """The local planner found no clear motion for the footprint (``status``: what stopped
+    it, e.g. ``obstacle``) and no recovery was left."""
+    return Verdict("stuck",
+                   f"no clear motion for the footprint ({status}) at ({xy_m[0]:.1f}, "
+                   f"{xy_m[1]:.1f}) m", xy_m, t_s)
 
 
 def interrupted(who: str, xy_m: tuple[float, float], t_s: float) -> Verdict:

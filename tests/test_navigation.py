@@ -115,3 +115,16 @@ def test_stuck_recovery_frees_a_rover_wedged_in_a_pocket_of_rocks():
     assert stuck.verdict == "stuck" and not stuck.passed and stuck.navigation["attempts"] == 0
     # It tried (three-point turns into the pocket's mouth) but never got out of the pocket.
     assert stuck.final_dist_to_goal_m > 18.0
+
+
+def test_boxed_in_all_round_with_no_recovery_left_is_stuck_on_the_spot():
+    ang = np.linspace(0.0, 2.0 * np.pi, 20, endpoint=False)
+    rocks = Rocks(1.15 * np.cos(ang), 0.5 + 1.15 * np.sin(ang), np.full(20, 0.5),
+                  np.full(20, 0.25))
+    site = _site(np.array([[0.0, 0.5], [20.0, 0.5]]), rocks, requirement_m=15.0)
+    cfg = SimConfig(lz_clear_m=0.0, recovery=RecoveryConfig(max_attempts=1))
+    rep = Mission(site, hidden_rocks=0, seed=0, config=cfg).run().report
+    assert rep.verdict == "stuck" and not rep.collisions
+    assert rep.reason.startswith("no clear motion for the footprint (")
+    assert rep.reason.endswith("(after 1 back-off recoveries)")
+    assert rep.odometer_m < 0.3 and rep.navigation["attempts"] == 1
