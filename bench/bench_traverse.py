@@ -3,7 +3,8 @@ rocks, seed 0), against, in this process: the same drive with bare physics (no r
 sensing, no replanning: the original polyline followed blind), the same traverse with every
 rock in one world (``tile_m = 0``: what the rock tiles save), and raw stepping (no control at
 all) of a tile world, of the one-world arena and of the bare terrain. Target: the whole default
-traverse (setup + drive) in <= 15 s wall on one core.
+traverse (setup + drive) in <= 15 s wall on one core, and within 3x the CPU time of the bare
+drive (issue 14: whatever the onboard navigation costs).
 
 CPU seconds are printed beside wall seconds: on a shared machine wall time includes waiting
 for a core, CPU time does not. ``uptime`` before a run gives the load.
@@ -97,6 +98,9 @@ def main() -> int:
           f"{brep.physics_steps / btm['drive_wall']:,.0f} steps/s, "
           f"{brep.real_time_factor:.0f}x real time; default / bare: whole traverse "
           f"{tm['whole_cpu'] / btm['whole_cpu']:.2f}x CPU, per physics step {per_step:.2f}x")
+    ratio = tm["whole_cpu"] / btm["whole_cpu"]
+    print(f"  target <= 3x the bare drive (CPU, whole traverse): "
+          f"{'met' if ratio <= 3.0 else 'NOT met'} ({ratio:.2f}x)")
     if args.skip_compare:
         return 0
 
