@@ -45,7 +45,7 @@ if TYPE_CHECKING:  # the heavy modules load when a stage runs, not on import
 
 STAGES = ("scene", "plan", "setup", "sim")
 # SimConfig fields that are configs of their own: not scalar overrides.
-_NESTED_SIM = ("follower", "sensor")
+_NESTED_SIM = ("follower", "sensor", "local_map", "local_planner", "recovery")
 
 
 @dataclass(frozen=True)
