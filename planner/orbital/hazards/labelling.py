@@ -11,6 +11,7 @@ import numpy as np
 from planner.core.errors import InputError
 from planner.core.illumination import direction_px
 from planner.orbital.hazards.params import KINDS, HazardParams
+from planner.orbital.sun import SunEstimate
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,7 @@ class HazardMap:
     noise_sigma: float  # image noise used by the contrast tests, grey levels (8-bit)
     counts: dict[str, int] = field(default_factory=dict)
     sun_elevation_deg: float | None = None  # the given or estimated sun elevation (None: unknown)
+    sun: SunEstimate | None = None  # both angles and where they came from (None: a mask)
 
     def params_dict(self) -> dict:
         return {} if self.params is None else asdict(self.params)
@@ -71,9 +73,9 @@ def estimate_azimuth(offset: np.ndarray) -> float | None:
         return None
     u = offset / np.maximum(np.linalg.norm(offset, axis=1, keepdims=True), 1e-9)
     mean = u.mean(axis=0)
-    # Rayleigh test of uniformity: n R^2 >= 6 rejects "no preferred direction" at
-    # p ~ exp(-6) = 0.25 %.
-    if len(u) * float(mean @ mean) < 6.0:
+    # Rayleigh test of uniformity: n R^2 >= 3 rejects "no preferred direction" at
+    # p ~ exp(-3) = 5 %.
+    if len(u) * float(mean @ mean) < 3.0:
         return None
     s = -mean / np.linalg.norm(mean)
     return float(np.rad2deg(np.arctan2(s[0], -s[1])) % 360.0)
@@ -122,8 +124,7 @@ def pair_offsets(dark: np.ndarray, bright: np.ndarray) -> np.ndarray:
 
 def grow_and_label(dark: np.ndarray, bright: np.ndarray, mpp: float, p: HazardParams,
                    sigma: float, extra_counts: dict[str, int],
-                   sun_azimuth_deg: float | None = None,
-                   sun_elevation_deg: float | None = None) -> HazardMap:
+                   sun: SunEstimate | None = None) -> HazardMap:
     """Steps 5-6: margins, connected hazards, kinds; the :class:`HazardMap`."""
     # Grow each part by a margin: a dark part (a shadow covers only part of its crater, and a
     # cast shadow lies beside its rock) by margin_frac of its radius; a bright part (a lit
@@ -168,8 +169,8 @@ def grow_and_label(dark: np.ndarray, bright: np.ndarray, mpp: float, p: HazardPa
 
     k_dark, k_bright = dark_area > 0, bright_area > 0
     # Kind from the size as detected (before the margin): rock versus mound.
-    kinds, az = classify(offset, k_dark & k_bright, k_dark, detected_diam_m, p,
-                         sun_azimuth_deg)
+    kinds, _ = classify(offset, k_dark & k_bright, k_dark, detected_diam_m, p,
+                        None if sun is None else sun.sun_azimuth_deg)
     regions = [HazardRegion(
         pixels=pts, center_px=(float(centres[i, 0]), float(centres[i, 1])),
         equivalent_diameter_m=float(final_diam_m[i]),
@@ -179,9 +180,10 @@ def grow_and_label(dark: np.ndarray, bright: np.ndarray, mpp: float, p: HazardPa
     counts = {kd: int(np.sum(kinds == kd)) for kd in KINDS}
     counts["total"] = k
     counts.update(extra_counts)
+    sun = sun or SunEstimate(None, None, "unknown", "unknown")
     return HazardMap(occupancy=labels > 0, labels=labels, regions=regions, mpp=mpp, params=p,
-                     sun_azimuth_deg=az, noise_sigma=sigma, counts=counts,
-                     sun_elevation_deg=sun_elevation_deg)
+                     sun_azimuth_deg=sun.sun_azimuth_deg, noise_sigma=sigma, counts=counts,
+                     sun_elevation_deg=sun.sun_elevation_deg, sun=sun)
 
 
 def label_regions(occupancy: np.ndarray, mpp: float

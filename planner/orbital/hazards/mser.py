@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from planner.orbital.hazards.params import HazardParams
+from planner.orbital.hazards.steep import background
 
 
 def _mser_mask(img8: np.ndarray, min_area: int, max_area: int, delta: int,
@@ -58,14 +59,30 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     pl = parts[pr, pc]
     mean_in = (np.bincount(pl, weights=img8[pr, pc].astype(np.float64), minlength=n)
                / np.maximum(area, 1))
-    # Ring: cells within ring_px of a part and in no part.
-    ring = cv2.dilate(parts.astype(np.float32), _disc(p.ring_px)).astype(np.int32)
-    ring[parts > 0] = 0
-    sel = ring > 0
-    rl = ring[sel]
-    ring_n = np.bincount(rl, minlength=n).astype(np.float64)
-    ring_mean = (np.bincount(rl, weights=img8[sel].astype(np.float64), minlength=n)
-                 / np.maximum(ring_n, 1))
+    # Ring: cells within ring_px of a part and in no part, per polarity (a dilated label
+    # image gives a contested cell to the higher label: one image for both polarities would
+    # hand a shadow's ring to the lit wall beside it).
+    free = parts == 0
+    ring_n = np.zeros(n)
+    ring_sum = np.zeros(n)
+    for lab, offset in ((dlab, 0), (blab, nd - 1)):
+        ring = cv2.dilate(lab.astype(np.float32), _disc(p.ring_px)).astype(np.int32)
+        sel = free & (ring > 0)
+        rl = ring[sel] + offset
+        ring_n += np.bincount(rl, minlength=n)[:n]
+        ring_sum += np.bincount(rl, weights=img8[sel].astype(np.float64), minlength=n)[:n]
+    ring_n[0] = ring_sum[0] = 0.0
+    ring_mean = ring_sum / np.maximum(ring_n, 1)
+    # A part wholly enclosed by other parts (a shadow-filled bowl inside its lit wall and
+    # halo) has no free cell in its ring: its surroundings are then the plain's level around
+    # it (the free cells' Gaussian average, as in the steep-wall test), an average of about
+    # 4 pi sigma^2 cells.
+    enclosed = (ring_n == 0) & (area > 0)
+    if enclosed.any():
+        back = background(img8.astype(np.float32), parts == 0, p.background_sigma_px)
+        level = np.bincount(pl, weights=back[pr, pc], minlength=n) / np.maximum(area, 1)
+        ring_mean = np.where(enclosed, level, ring_mean)
+        ring_n = np.where(enclosed, 4.0 * np.pi * p.background_sigma_px**2, ring_n)
     contrast = np.where(is_dark, ring_mean - mean_in, mean_in - ring_mean)
     box = (stats[:, cv2.CC_STAT_WIDTH] * stats[:, cv2.CC_STAT_HEIGHT]).astype(np.float64)
     table = {"area": area, "is_dark": is_dark, "contrast": contrast, "ring_n": ring_n,
@@ -100,7 +117,17 @@ def candidate_parts(img8: np.ndarray, mpp: float, p: HazardParams
     # A cell in both a bright and a dark region (nested regions of opposite sign can share a
     # border) counts as dark: shadows are the stronger signal.
     bright &= ~dark
+    dark, bright, n_terrain, n_faint = filter_parts(img8, dark, bright, sigma, mpp, p)
+    return dark, bright, sigma, n_terrain, n_faint
 
+
+def filter_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, sigma: float,
+                 mpp: float, p: HazardParams) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Steps 2-3 on MSER's ``dark`` and ``bright`` masks (``sigma`` the noise, grey levels):
+    parts trimmed to their cores, then the size, terrain and contrast filters. Returns the
+    kept masks and the numbers of parts dropped as terrain and as faint."""
+    dark, bright = dark.copy(), bright.copy()
+    min_area = min_area_px(mpp, p)
     # Part filters, before merging so that noise specks cannot chain into large blobs:
     # - contrast against the surrounding ring, both as a z-score (standard errors of the
     #   noise) and on average (noise standard deviations: a wide region a shade off the plain
@@ -130,7 +157,7 @@ def candidate_parts(img8: np.ndarray, mpp: float, p: HazardParams
                                     & (t["contrast"] >= p.min_contrast_sigma * sigma))
     ok = present & ~too_big & ~faint
     keep_cell = ok[parts]
-    return dark & keep_cell, bright & keep_cell, sigma, int(too_big.sum()), int(faint.sum())
+    return dark & keep_cell, bright & keep_cell, int(too_big.sum()), int(faint.sum())
 
 
 def min_area_px(mpp: float, p: HazardParams) -> int:

@@ -1,8 +1,10 @@
-"""Detections scored against truth hazard discs: recall and precision."""
+"""Detections scored against truth hazard discs (recall and precision), and the tools to score
+a labelled real image: crater boxes, which of them cast a shadow, the chance baseline."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -83,3 +85,61 @@ def evaluate_detection(occupancy: np.ndarray, truth_centres_px: np.ndarray,
                           precision=n_tp / n_det if n_det else float("nan"),
                           n_truth=n_truth, n_truth_detected=n_hit, n_detected=n_det,
                           n_detected_true=n_tp)
+
+
+# ---------------------------------------------------------------------------------------------
+# labelled real images: crater boxes, the shadow test, the chance baseline
+
+SHADOW_RATIO = 0.35  # a box's darkest cells at most this fraction of the plain around it
+SHADOW_QUANTILE = 0.05
+
+
+def read_box_labels(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Crater labels as boxes (the CraterDANet text format: a header, then one
+    ``ID,X,Y,W,H,C_X,CY`` line per crater, pixels): centres ``(n, 2)`` (col, row), diameters
+    ``(n,)`` (the mean of the box's sides) and boxes ``(n, 4)`` (x, y, w, h)."""
+    p = Path(path)
+    try:
+        a = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{p}: not a crater label file ({type(exc).__name__}); expected a "
+                         f"header and ID,X,Y,W,H,C_X,CY lines") from None
+    if a.shape[1] != 7 or not np.isfinite(a).all():
+        raise InputError(f"{p}: expected 7 numbers a line (ID,X,Y,W,H,C_X,CY), got {a.shape[1]}")
+    return a[:, 5:7].copy(), (a[:, 3] + a[:, 4]) / 2.0, a[:, 1:5].copy()
+
+
+def shadowed_boxes(image: np.ndarray, boxes: np.ndarray, ratio: float = SHADOW_RATIO,
+                   quantile: float = SHADOW_QUANTILE) -> np.ndarray:
+    """Which labelled craters cast a shadow: the box's ``quantile`` grey level is at most
+    ``ratio`` of the plain around it (the median of the ring out to a box's size beyond it).
+
+    A cast shadow gets only fill light (light scattered from lit ground nearby, earthshine):
+    a few tenths of the plain's level at most, with the camera's blur. A sunlit wall tilted
+    by ``s`` away from a sun of elevation ``e`` keeps ``sin(e - s) / sin(e)`` of the plain's
+    light (Lambert), above 0.35 for every wall less steep than about 0.7 ``e``; so a box this
+    dark holds a wall at about the sun's elevation or steeper, in shadow. The 5th percentile
+    needs a few shadowed cells, not one dark pixel."""
+    img = np.asarray(image, dtype=np.float64)
+    rows, cols = img.shape
+    out = np.zeros(len(boxes), bool)
+    for i, (x, y, w, h) in enumerate(np.asarray(boxes, float)):
+        x0, y0 = int(max(x, 0)), int(max(y, 0))
+        x1, y1 = int(min(x + w, cols)), int(min(y + h, rows))
+        if x1 <= x0 or y1 <= y0:
+            continue
+        X0, Y0 = int(max(x - w, 0)), int(max(y - h, 0))
+        X1, Y1 = int(min(x + 2 * w, cols)), int(min(y + 2 * h, rows))
+        around = np.ones((Y1 - Y0, X1 - X0), bool)
+        around[y0 - Y0:y1 - Y0, x0 - X0:x1 - X0] = False
+        plain = float(np.median(img[Y0:Y1, X0:X1][around])) if around.any() else float(
+            np.median(img))
+        out[i] = np.quantile(img[y0:y1, x0:x1], quantile) < ratio * plain
+    return out
+
+
+def mirrored(centres_px: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Label centres mirrored through the image centre: the same labels at unrelated places,
+    so that their recall is what the map's coverage alone scores (chance)."""
+    rows, cols = shape
+    return np.array([cols - 1.0, rows - 1.0]) - np.asarray(centres_px, float)

@@ -1,7 +1,10 @@
 """Step 4 of detection: the steep-wall test, which keeps only the parts whose shading or
-shadow length implies a wall too steep to drive (see ``planner.orbital.hazards``)."""
+shadow says a wall too steep to drive (see ``planner.orbital.hazards``); and the per-part
+measures it and the sun elevation estimate (``planner.orbital.sun``) share."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numba
@@ -9,11 +12,7 @@ import numpy as np
 
 from planner.core.illumination import direction_px, sweep_frame
 from planner.orbital.hazards.params import HazardParams
-
-# The test was validated for sun elevations up to this; under a higher sun a 25 deg wall darkens
-# by only ~20 % and the test dropped nearly every fresh crater of the default scene at 75 deg
-# (recall 0.004), so above it the detector keeps every contrasted feature.
-STEEP_TEST_MAX_ELEVATION_DEG = 65.0
+from planner.orbital.sun import max_brightness, tilt_from_brightness
 
 
 def _label_quantile(lab: np.ndarray, val: np.ndarray, n: int, q: float) -> np.ndarray:
@@ -41,59 +40,39 @@ def _label_extent(lab: np.ndarray, x: np.ndarray, n: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _shadow_runs(dlab, bright, shadow, n, gap):  # pragma: no cover
-    # Per row (the sun behind the viewer, looking along +col): each run of one dark part, the
-    # shadow cells in it, the bright run just before it (within `gap` cells: a sunlit raised
-    # rim or a rock's lit face) and the bright run after it (a crater's lit far wall). Per
-    # part, the row with the longest shadow is kept (the lune's axis); ties go to the shorter
-    # profile (the larger depth ratio).
+def _shadow_profiles(slab, bright, n, gap):  # pragma: no cover
+    # Per row of the sweep frame (+col points away from the sun): each run of one shadow and
+    # the bright run just after it (within `gap` cells: a crater's lit far wall). Per shadow,
+    # the row with the longest run is kept (the lune's axis), with its lit run.
     best_sh = np.zeros(n, np.int64)
-    best_len = np.zeros(n, np.int64)
-    best_pre = np.zeros(n, np.int64)
     best_lit = np.zeros(n, np.int64)
-    rows, cols = dlab.shape
+    rows, cols = slab.shape
     for r in range(rows):
         c = 0
         while c < cols:
-            j = dlab[r, c]
+            j = slab[r, c]
             if j == 0:
                 c += 1
                 continue
             a = c
-            nsh = 0
-            while c < cols and dlab[r, c] == j:
-                nsh += shadow[r, c]
+            while c < cols and slab[r, c] == j:
                 c += 1
-            length = c - a
             c2 = c
             g = 0
-            while c2 < cols and g < gap and bright[r, c2] == 0 and dlab[r, c2] == 0:
+            while c2 < cols and g < gap and bright[r, c2] == 0 and slab[r, c2] == 0:
                 c2 += 1
                 g += 1
             nb = 0
             while c2 < cols and bright[r, c2] != 0:
                 nb += 1
                 c2 += 1
-            if nb > 0:
-                length += g + nb
-            c0 = a - 1
-            g = 0
-            while c0 >= 0 and g < gap and bright[r, c0] == 0 and dlab[r, c0] == 0:
-                c0 -= 1
-                g += 1
-            pre = 0
-            while c0 >= 0 and bright[r, c0] != 0:
-                pre += 1
-                c0 -= 1
-            if nsh > best_sh[j] or (nsh == best_sh[j] and nsh > 0 and length < best_len[j]):
-                best_sh[j] = nsh
-                best_len[j] = length
-                best_pre[j] = pre
+            if c - a > best_sh[j] or (c - a == best_sh[j] and nb > best_lit[j]):
+                best_sh[j] = c - a
                 best_lit[j] = nb
-    return best_sh, best_len, best_pre, best_lit
+    return best_sh, best_lit
 
 
-def _background(img: np.ndarray, free: np.ndarray, sigma_px: float) -> np.ndarray:
+def background(img: np.ndarray, free: np.ndarray, sigma_px: float) -> np.ndarray:
     """Level of the plain under every cell: a Gaussian average of the free cells only
     (normalised convolution), at ``sigma_px`` and, where that sees too few free cells (inside
     a large feature), at four times the scale."""
@@ -120,25 +99,51 @@ def _background(img: np.ndarray, free: np.ndarray, sigma_px: float) -> np.ndarra
     return out
 
 
-def steep_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: float,
-                p: HazardParams, az: float | None, elev: float
-                ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-    """Step 4: keep the parts whose photometry or shadow says steep (``elev``, ``az`` the sun
-    elevation and azimuth, deg; the method is in the ``planner.orbital.hazards`` docstring).
-    Returns the kept dark and bright masks and a per-part table (for diagnostics)."""
+@dataclass(frozen=True)
+class PartMeasures:
+    """What the steep-wall test and the elevation estimate read off the candidate parts.
+    Index 0 of every per-label array is "none". Brightness is direct light relative to the
+    plain (``direct = rho (1 + a) - a``, ``rho`` the image over the plain's level, ``a`` the
+    fill light in shadow as a fraction of the plain)."""
+
+    dlab: np.ndarray  # int32 labels of the dark parts
+    blab: np.ndarray  # int32 labels of the bright parts
+    slab: np.ndarray  # int32 labels of the shadows (8-connected dark cells in cast shadow)
+    ambient: float  # a
+    dark_area: np.ndarray
+    bright_area: np.ndarray
+    direct_dark: np.ndarray  # per dark part: its darkest level (dark_quantile)
+    direct_bright: np.ndarray  # per bright part: its bright_quantile level
+    direct_bright_hi: np.ndarray  # per bright part: its brightest level (1 - dark_quantile)
+    saturated: np.ndarray  # per bright part: holds a cell at the image's ceiling (255)
+    bright_ceiling: float  # direct level of the image's lone_bright_quantile
+    shadow_px: np.ndarray  # per dark part: its cells in cast shadow
+    rim_rho: np.ndarray  # per shadow: median crest brightness sun-ward of its edge (NaN: none)
+    shadow_run_px: np.ndarray  # per shadow: its longest run along the sun (cells)
+    lit_run_px: np.ndarray  # per shadow: the lit run right after that one (a far wall)
+    shadow_width_px: np.ndarray  # per shadow: its extent across the sun
+
+    def shadowed(self, min_px: int) -> np.ndarray:
+        """Dark parts holding at least ``min_px`` cells of cast shadow."""
+        return self.shadow_px >= min_px
+
+
+def measure_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, p: HazardParams,
+                  az: float | None) -> PartMeasures:
+    """Per-part brightness and per-shadow geometry (``az`` the sun azimuth, deg; None: no
+    shadow geometry, every shadow's crest unknown)."""
     img = img8.astype(np.float32)
-    free = ~(dark | bright)
-    back = _background(img, free, p.background_sigma_px)
+    back = background(img, ~(dark | bright), p.background_sigma_px)
     rho = img / np.maximum(back, 1.0)  # brightness relative to the plain around
-    e = np.deg2rad(elev)
-    sin_e = np.sin(e)
     nd, dlab = cv2.connectedComponents(dark.astype(np.uint8), connectivity=8, ltype=cv2.CV_32S)
     nb, blab = cv2.connectedComponents(bright.astype(np.uint8), connectivity=8, ltype=cv2.CV_32S)
     shadow = dark & (rho < p.shadow_ratio)
+    ns, slab = cv2.connectedComponents(shadow.astype(np.uint8), connectivity=8,
+                                       ltype=cv2.CV_32S)
     # Fill light in shadow (sky, surroundings), from the shadows themselves: rho = (direct +
     # a) / (1 + a) with direct = 0 there.
     rs = rho[shadow]
-    a_r = float(np.median(rs)) if rs.size >= 20 else 0.0
+    a_r = min(float(np.median(rs)), 0.5 * p.shadow_ratio) if rs.size >= 20 else 0.0
     amb = a_r / (1.0 - a_r)
 
     dr, dc = np.nonzero(dark)
@@ -146,75 +151,133 @@ def steep_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     rho_d = _label_quantile(dl, rho[dr, dc].astype(np.float64), nd, p.dark_quantile)
     br, bc = np.nonzero(bright)
     bl = blab[br, bc]
-    rho_b = _label_quantile(bl, rho[br, bc].astype(np.float64), nb, 1.0 - p.dark_quantile)
-    # Lambert: a wall tilted by s away from the sun has direct/flat = sin(e - s) / sin(e), one
-    # tilted toward it sin(e + s) / sin(e) (at most 1 / sin(e): brighter is albedo, fresh
-    # ejecta or rock). A shadowed wall says s >= e.
-    direct_d = np.clip(np.nan_to_num(rho_d, nan=1.0) * (1.0 + amb) - amb, 0.0, 1.0)
-    slope_d = elev - np.rad2deg(np.arcsin(direct_d * sin_e))
-    direct_b = np.nan_to_num(rho_b, nan=0.0) * (1.0 + amb) - amb
-    slope_b = np.clip(np.rad2deg(np.arcsin(np.clip(direct_b * sin_e, -1.0, 1.0))) - elev,
-                      0.0, None)
-
-    depth_ratio = np.zeros(nd)
-    l_sh = length = pre = np.zeros(nd, np.int64)
-    if az is not None and shadow.any():
-        # Shadow geometry along the sun: the shadow's tip lies L tan(e) below the sun-side rim,
-        # and the feature spans the shadow's run plus the lit far wall after it (D), so
-        # depth / D >= tan(e) L / D. A cast shadow with no lit wall after it (a rock, a
-        # mound, a shadow-filled pit) has L = D.
-        m, size = sweep_frame(dark.shape, az, away=True)
-        warp = {"dsize": size, "flags": cv2.INTER_NEAREST, "borderMode": cv2.BORDER_CONSTANT,
-                "borderValue": 0}
-        sdl = cv2.warpAffine(dlab.astype(np.float32), m, **warp).astype(np.int64)
-        sbr = cv2.warpAffine(bright.astype(np.uint8), m, **warp)
-        ssh = cv2.warpAffine(shadow.astype(np.uint8), m, **warp)
-        l_sh, length, pre, lit = _shadow_runs(sdl, sbr, ssh.astype(np.int64), nd,
-                                              p.pair_gap_px)
-        # No lit wall seen after the shadow: the feature's size is then the shadow part's
-        # width across the sun (a bowl's shadow is a lune as wide as the bowl; a rock's as
-        # wide as the rock), not the shadow's own length.
-        sv = direction_px(az)
-        width = _label_extent(dl, -dc * sv[1] + dr * sv[0], nd)
-        length = np.where(lit > 0, length, np.maximum(length, width))
-        depth_ratio = np.tan(e) * l_sh / np.maximum(length, 1)
-    keep_d = (slope_d >= p.max_slope_deg) | (depth_ratio >= p.min_depth_ratio)
-    # A lit wall at the image's ceiling (255) is only a lower bound on its slope: under a low
-    # sun that bound (asin(255 / plain * sin e) - e) can fall below max_slope_deg, and the
-    # test cannot clear it, so a part with a saturated cell is kept.
+    rho_bv = rho[br, bc].astype(np.float64)
+    rho_b = _label_quantile(bl, rho_bv, nb, p.bright_quantile)
+    rho_b_hi = _label_quantile(bl, rho_bv, nb, 1.0 - p.dark_quantile)
     sat = np.zeros(nb, bool)
     sat[bl[img8[br, bc] >= 255]] = True
-    keep_b = (slope_b >= p.max_slope_deg) | sat
+    # The brightest of the image: a lit wall alone must be among it to count, whatever the
+    # sun (a slope's brightness grows as the sun sinks, and so does the plain's).
+    ceiling = float(np.quantile(rho, p.lone_bright_quantile)) * (1.0 + amb) - amb
+
+    sr, sc = np.nonzero(shadow)
+    rim = np.full(ns, np.nan)
+    run = lit = np.zeros(ns, np.int64)
+    width = np.zeros(ns)
+    if az is not None and ns > 1:
+        v = direction_px(az)
+        sl = slab[sr, sc]
+        width = _label_extent(sl, -sc * v[1] + sr * v[0], ns)
+        # Each shadow's sun-side edge: its cells whose neighbour one cell toward the sun is
+        # lit; and the brightest cell within rim_reach_px toward the sun from each (the
+        # crest a rim-cast shadow starts at, a camera's blur away; or the dimming wall a
+        # self-shadow starts on, and the plain beyond it).
+        rows, cols = shadow.shape
+
+        def toward_sun(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            nr, nc = sr + round(float(k * v[1])), sc + round(float(k * v[0]))
+            inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+            return np.clip(nr, 0, rows - 1), np.clip(nc, 0, cols - 1), inside
+
+        nr, nc, inside = toward_sun(1)
+        edge = inside & ~shadow[nr, nc]
+        crest = np.where(edge, rho[nr, nc], 0.0)
+        for k in range(2, p.rim_reach_px + 1):
+            nr, nc, inside = toward_sun(k)
+            crest = np.maximum(crest, np.where(inside & ~shadow[nr, nc], rho[nr, nc], 0.0))
+        rim = _label_quantile(sl[edge], crest[edge].astype(np.float64), ns, 0.5)
+        # Each shadow's profile along the sun: its longest run and the lit far wall after it
+        # (a bowl spans both), read row by row in the sweep frame.
+        mat, size = sweep_frame(shadow.shape, az, away=True)
+        warp = {"dsize": size, "flags": cv2.INTER_NEAREST, "borderMode": cv2.BORDER_CONSTANT,
+                "borderValue": 0}
+        s_lab = cv2.warpAffine(slab.astype(np.float32), mat, **warp).astype(np.int64)
+        s_br = cv2.warpAffine(bright.astype(np.uint8), mat, **warp)
+        run, lit = _shadow_profiles(s_lab, s_br, ns, p.pair_gap_px)
+    return PartMeasures(
+        dlab=dlab, blab=blab, slab=slab, ambient=amb,
+        dark_area=np.bincount(dl, minlength=nd).astype(np.float64),
+        bright_area=np.bincount(bl, minlength=nb).astype(np.float64),
+        direct_dark=np.nan_to_num(rho_d, nan=1.0) * (1.0 + amb) - amb,
+        direct_bright=np.nan_to_num(rho_b, nan=0.0) * (1.0 + amb) - amb,
+        direct_bright_hi=np.nan_to_num(rho_b_hi, nan=0.0) * (1.0 + amb) - amb,
+        saturated=sat, bright_ceiling=ceiling, shadow_px=np.bincount(dlab[sr, sc], minlength=nd),
+        rim_rho=rim, shadow_run_px=run, lit_run_px=lit, shadow_width_px=width)
+
+
+def steep_parts(m: PartMeasures, dark: np.ndarray, bright: np.ndarray, mpp: float,
+                p: HazardParams, elev: float, shadow_elev: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """Step 4: keep the cells whose shadow or shading says a wall steeper than
+    ``max_slope_deg`` under a sun of ``elev`` deg (the method is in the
+    ``planner.orbital.hazards`` docstring). Shadows are judged under ``shadow_elev`` (the
+    highest sun the image allows; default ``elev``). Returns the kept dark and bright masks
+    and a per-part table (for diagnostics)."""
+    dlab, blab, slab = m.dlab, m.blab, m.slab
+    nd, nb = len(m.dark_area), len(m.bright_area)
+    # Shadows. A shadow cell is at most shadow_ratio as bright as the plain: a wall tilted
+    # away from the sun by at least s_min. When s_min reaches max_slope_deg every shadow says
+    # steep. Under a lower sun a shadow says only "steeper than about the sun", unless it is
+    # rim-cast: cast by a sharp crest that faces the sun (a fresh rim, a rock's lit face),
+    # not a smooth wall's self-shadow (a degraded bowl under a low sun). The test runs per
+    # shadow, not per dark part: a dark part can string many shadows together.
+    s_min = -float(tilt_from_brightness(p.shadow_ratio * (1.0 + m.ambient) - m.ambient,
+                                        elev if shadow_elev is None else shadow_elev,
+                                        p.photometry))
+    # With the azimuth unknown a shadow's crest cannot be found: it is kept.
+    rim_cast = np.nan_to_num(m.rim_rho, nan=np.inf) >= p.rim_min_ratio
+    steep_shadow = rim_cast | (s_min >= p.max_slope_deg)
+    steep_shadow[0] = False
+    # Shading of an unshadowed dark part: its darkest wall's tilt away from the sun.
+    slope_d = -tilt_from_brightness(np.clip(m.direct_dark, 0.0, None), elev, p.photometry)
+    keep_d = (slope_d >= p.max_slope_deg) & ~m.shadowed(p.min_shadow_px)
+    # A lit wall: its brightest level's tilt toward the sun; brighter (at its median) than any
+    # slope can be is albedo (immature ejecta, a rock) and counts as steep. A lit wall is
+    # kept alone only as albedo, or under a sun at or above max_slope_deg: below it every
+    # steep wall facing away from the sun is in shadow, and a lit wall is kept with its
+    # shadow (by pairing, below). A large one (a sunlit slope of the plain or of a degraded
+    # bowl looks alike) needs the image's ceiling and lone_bright_margin_deg more.
+    albedo = m.direct_bright > max_brightness(elev, p.photometry)
+    slope_b = np.where(albedo, 90.0, tilt_from_brightness(m.direct_bright_hi, elev,
+                                                          p.photometry))
+    large = m.bright_area > p.lone_bright_max_frac * np.pi * (p.min_diameter_m / 2 / mpp) ** 2
+    alone = (m.direct_bright_hi >= m.bright_ceiling) & (
+        ~large | m.saturated & (slope_b >= p.max_slope_deg + p.lone_bright_margin_deg))
+    keep_b = (slope_b >= p.max_slope_deg) & (albedo | alone)
     keep_d[0] = keep_b[0] = False
-    kd, kb = keep_d[dlab], keep_b[blab]
-    # One hop of pairing: a part touching a kept part is the same feature (the lit wall of a
-    # kept shadow, the faint shaded wall beside a kept halo), if it is of a size with it: a
-    # crater's shadow and lit wall are parts of one bowl, while a sprawling shaded slope
-    # touching a small crater is not part of it.
-    d_area = np.bincount(dl, minlength=nd).astype(np.float32)
-    b_area = np.bincount(bl, minlength=nb).astype(np.float32)
-    kept_area = np.where(kd, d_area[dlab], 0) + np.where(kb, b_area[blab], 0)
-    near = cv2.dilate(kept_area.astype(np.float32), np.ones((3, 3), np.uint8))
+    kd = (keep_d[dlab] | steep_shadow[slab]) & dark
+    kb = keep_b[blab] & bright
+    # One hop of pairing: a part touching a kept group is the same feature (the lit wall of a
+    # kept shadow, the shaded wall beside a kept halo) if it is of a size with the group: a
+    # crater's shadow and lit wall are parts of one bowl, a sprawling lit slope touching a
+    # small crater is not.
+    dr, dc = np.nonzero(dark)
+    br, bc = np.nonzero(bright)
+    dl, bl = dlab[dr, dc], blab[br, bc]
+    _, klab, kstat, _ = cv2.connectedComponentsWithStats((kd | kb).astype(np.uint8),
+                                                          connectivity=8, ltype=cv2.CV_32S)
+    kept_area = np.where(klab > 0, kstat[klab, cv2.CC_STAT_AREA], 0).astype(np.float32)
+    near = cv2.dilate(kept_area, np.ones((3, 3), np.uint8))
     reach_d = np.zeros(nd, np.float32)
     np.maximum.at(reach_d, dl, near[dr, dc])
     reach_b = np.zeros(nb, np.float32)
     np.maximum.at(reach_b, bl, near[br, bc])
-    hit_d = keep_d | ((reach_d > 0) & (d_area <= p.pair_area_ratio * reach_d))
-    hit_b = keep_b | ((reach_b > 0) & (b_area <= p.pair_area_ratio * reach_b))
-    hit_d[0] = hit_b[0] = False
-    keep_dark = hit_d[dlab] & dark
-    keep_bright = hit_b[blab] & bright
-    # A hazard of min_diameter_m covers its disc: smaller kept groups are texture or rocks
-    # below the size that matters.
-    min_area = p.min_hazard_area_frac * np.pi * (p.min_diameter_m / 2.0 / mpp) ** 2
+    join_d = (reach_d > 0) & (m.dark_area <= p.pair_area_ratio * reach_d)
+    join_b = (reach_b > 0) & (m.bright_area <= p.pair_area_ratio * reach_b)
+    join_d[0] = join_b[0] = False
+    keep_dark = kd | (join_d[dlab] & dark)
+    keep_bright = kb | (join_b[blab] & bright)
+    # A hazard of min_diameter_m covers its disc: kept groups under min_hazard_area_frac of
+    # it (and min_hazard_px) are texture or rocks below the size that matters.
+    min_area = max(p.min_hazard_area_frac * np.pi * (p.min_diameter_m / 2.0 / mpp) ** 2,
+                   p.min_hazard_px)
     kept = keep_dark | keep_bright
     _, glab, gstat, _ = cv2.connectedComponentsWithStats(kept.astype(np.uint8), connectivity=8,
                                                           ltype=cv2.CV_32S)
     big = gstat[:, cv2.CC_STAT_AREA] >= min_area
     big[0] = False
     keep_cells = big[glab]
-    table = {"slope_dark_deg": slope_d, "slope_bright_deg": slope_b, "depth_ratio": depth_ratio,
-             "shadow_px": l_sh, "profile_px": length, "rim_px": pre,
-             "ambient": np.array(amb), "dlab": dlab, "blab": blab}
+    table = {"slope_dark_deg": slope_d, "slope_bright_deg": slope_b, "steep_shadow": steep_shadow,
+             "rim_cast": rim_cast, "keep_dark": keep_d, "keep_bright": keep_b,
+             "shadow_min_slope_deg": np.array(s_min)}
     return keep_dark & keep_cells, keep_bright & keep_cells, table
-
