@@ -9,7 +9,8 @@ united with the dark region and any sunlit wall touching it, holes filled; when 
 not arc-like (the circle fits badly, or the shadow already fills it) the convex hull of the
 region is used instead.
 
-Candidates: dark MSER regions 30-300 m across (``PitParams``), their union split into
+Candidates: dark MSER regions within the size bounds (``PitParams``: 30-300 m across and at
+least 20 pixels, so that the scale sets the smallest target), their union split into
 components, each cut back to its shadow by Otsu's threshold within its crop and opened to cut
 bridges to nearby shadows. The one chosen contains ``center_px`` when given, else is the
 compact one nearest the image centre. A lune split in two by a ramp (a high sun on the ramp
@@ -26,27 +27,9 @@ from scipy import ndimage
 
 from planner.core.errors import InputError
 from planner.core.raster import check_image, to_uint8
+from planner.orbital.pit_params import PitParams
 
-
-@dataclass(frozen=True)
-class PitParams:
-    """Pit search settings; sizes in metres."""
-
-    min_diameter_m: float = 30.0
-    max_diameter_m: float = 300.0
-    min_compactness: float = 0.25  # 4 pi A / P^2 of the filled dark region (disc = 1)
-    blur_sigma_m: float = 1.5  # smooth away small-scale texture before the search
-    mser_delta: int = 6
-    open_frac: float = 0.1  # opening radius / region radius: cuts bridges to nearby shadows
-    wall_band_frac: float = 0.15  # a lit wall lies within this x size of the shadow
-    max_rim_edge_frac: float = 0.25  # hull edges longer than this x size are chords
-    max_circle_rms: float = 0.12  # circle-fit residual / radius above which the hull is used
-    max_center_offset_frac: float = 0.75  # a given centre may lie this far (x radius) outside
-
-    def validate(self) -> None:
-        if not 0 < self.min_diameter_m < self.max_diameter_m:
-            raise InputError(f"pit sizes must satisfy 0 < min < max diameter, got "
-                             f"{self.min_diameter_m} m, {self.max_diameter_m} m")
+__all__ = ["Pit", "PitParams", "find_pit", "pit_from_mask"]
 
 
 @dataclass(frozen=True)
@@ -93,7 +76,7 @@ def _candidates(img8: np.ndarray, mpp: float, p: PitParams) -> list[tuple[np.nda
     """Large dark regions: connected components of the union of the dark MSER regions within
     the size bounds (MSER nests regions; the union keeps the outermost extent of each).
     Returns (filled crop mask, col0, row0) per component."""
-    min_area = max(5, int(np.pi * (p.min_diameter_m / 2 / mpp) ** 2 * 0.5))  # a lune: half
+    min_area = max(5, int(np.pi * (p.min_diameter(mpp) / 2 / mpp) ** 2 * 0.5))  # a lune: half
     max_area = max(min_area + 10, int(np.pi * (p.max_diameter_m / 2 / mpp) ** 2))
     mser = cv2.MSER_create(delta=p.mser_delta, min_area=min_area, max_area=max_area,
                            max_variation=0.5)
@@ -219,6 +202,11 @@ def find_pit(image: np.ndarray, mpp: float, center_px: tuple[float, float] | Non
     if p.blur_sigma_m / mpp >= 0.5:
         img8 = cv2.GaussianBlur(img8, (0, 0), p.blur_sigma_m / mpp)
 
+    d_min = p.min_diameter(mpp)
+    if d_min >= p.max_diameter_m:
+        raise InputError(f"no pit can be found at {mpp:g} m/px: a pit must span "
+                         f"{p.min_diameter_px:g} pixels ({d_min:g} m), over the largest "
+                         f"{p.max_diameter_m:g} m (pit.max_diameter_m); use a finer image")
     target = np.array([(cols - 1) / 2.0, (rows - 1) / 2.0] if center_px is None
                       else [cx, cy])
     best = None  # (score, crop mask, col0, row0, method)
@@ -240,7 +228,7 @@ def find_pit(image: np.ndarray, mpp: float, center_px: tuple[float, float] | Non
         if method != "circle" and _compactness(m) < p.min_compactness:
             continue
         d_m = 2.0 * np.sqrt(full.sum() / np.pi) * mpp
-        if not p.min_diameter_m <= d_m <= p.max_diameter_m * 1.2:
+        if not d_min <= d_m <= p.max_diameter_m * 1.2:
             continue
         fr, fc = np.nonzero(full)
         centre = np.array([fc.mean() + x0, fr.mean() + y0])
@@ -259,10 +247,10 @@ def find_pit(image: np.ndarray, mpp: float, center_px: tuple[float, float] | Non
     if best is None:
         if center_px is None:
             raise InputError("no pit found near the image centre (no dark compact region "
-                             f"{p.min_diameter_m:g}-{p.max_diameter_m:g} m across); give "
+                             f"{d_min:g}-{p.max_diameter_m:g} m across); give "
                              "--pit-center COL,ROW")
         raise InputError(f"no pit found at ({cx:g}, {cy:g}) px (no dark compact region "
-                         f"{p.min_diameter_m:g}-{p.max_diameter_m:g} m across there); check "
+                         f"{d_min:g}-{p.max_diameter_m:g} m across there); check "
                          "--pit-center COL,ROW or --mpp")
     _, full, x0, y0, method = best
     mask = np.zeros(img.shape, bool)
