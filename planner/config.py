@@ -1,5 +1,6 @@
 """Mission configuration: requirement, band, footprints, objective, optimiser, SA schedule,
-hazard detection settings and the image's illumination.
+hazard detection settings, the image's illumination, the pit's size bounds and whether to plan
+on an image too coarse for the hazards.
 
 Defaults are the paper's values. A TOML file overrides any of them::
 
@@ -16,8 +17,12 @@ Defaults are the paper's values. A TOML file overrides any of them::
     width_m = 1.0
     [sa]
     iterations = 100
+    allow_unresolved = false     # plan on an image too coarse for min_diameter_m hazards
     [hazards]                    # planner.orbital.hazards.HazardParams, but the sun
     min_diameter_m = 2.0
+    [pit]                        # planner.orbital.pit_params.PitParams: the target's size
+    min_diameter_m = 30.0
+    min_diameter_px = 20.0
     [illumination]               # the image's sun (its label); omitted = unknown
     sun_elevation_deg = 30.0
     sun_azimuth_deg = 125.0
@@ -40,6 +45,7 @@ from planner.core.errors import InputError
 from planner.core.illumination import Illumination
 from planner.optimize.registry import optimizer_names
 from planner.orbital.hazards.params import HazardParams
+from planner.orbital.pit_params import PitParams
 
 # The registered optimisers when this module was imported (command-line choices); validation
 # asks the registry itself.
@@ -104,6 +110,10 @@ class MissionConfig:
     # Detection settings; the sun is not among them (it is the image's, in `illumination`).
     hazards: HazardParams = field(default_factory=HazardParams)
     illumination: Illumination = field(default_factory=Illumination)
+    pit: PitParams = field(default_factory=PitParams)
+    # An image whose pixels cannot show hazards of hazards.min_diameter_m (planner.orbital.
+    # hazards.resolution) is refused unless this is set; the plan then records it.
+    allow_unresolved: bool = False
 
     def __post_init__(self) -> None:
         validate(self)
@@ -154,15 +164,20 @@ def validate(cfg: MissionConfig) -> None:
     for key in ("sun_elevation_deg", "sun_azimuth_deg"):
         need(getattr(cfg.hazards, key) is None,
              f"hazards.{key} is the image's illumination: give it in [illumination]")
-    try:
-        cfg.hazards.validate()
-    except InputError as exc:
-        raise InputError(f"mission config: [hazards] {str(exc).removeprefix('hazard params: ')}"
-                         ) from None
+    need(isinstance(cfg.pit, PitParams), "[pit] must be pit search settings")
+    need(isinstance(cfg.allow_unresolved, bool),
+         f"allow_unresolved must be true or false, got {cfg.allow_unresolved!r}")
+    for section, prefix, check in (("hazards", "hazard params: ", cfg.hazards.validate),
+                                   ("pit", "pit params: ", cfg.pit.validate)):
+        try:
+            check()
+        except InputError as exc:
+            raise InputError(f"mission config: [{section}] {str(exc).removeprefix(prefix)}"
+                             ) from None
 
 
 _SECTIONS = {"band": BandConfig, "lander": LanderConfig, "rover": RoverConfig, "sa": SAConfig,
-             "hazards": HazardParams, "illumination": Illumination}
+             "hazards": HazardParams, "illumination": Illumination, "pit": PitParams}
 
 
 def _coerce(value: Any, hint: Any, key: str) -> Any:

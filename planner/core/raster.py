@@ -2,19 +2,22 @@
 validate an image array (``check_image``); the one 8-bit conversion (``to_uint8``).
 
 The pixel scale comes from the GeoTIFF ``ModelPixelScaleTag`` where present, else from the
-caller (``--mpp``). Everything a user can get wrong raises ``InputError`` with one line naming
-the file and what is expected.
+caller (``--mpp``). The image's sun comes from a sidecar JSON beside it when there is one
+(``IMAGE.json`` for ``IMAGE.png``, or ``IMAGE.png.json``; see ``read_sidecar``). Everything a
+user can get wrong raises ``InputError`` with one line naming the file and what is expected.
 """
 
 from __future__ import annotations
 
+import json
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from planner.core.errors import InputError
+from planner.core.illumination import Illumination
 
 MAX_PIXELS = 200_000_000  # ~14k x 14k: beyond this the grids (float32 + int64 buffers) exceed RAM
 MPP_RANGE = (0.01, 1000.0)  # metres per pixel accepted
@@ -28,12 +31,16 @@ _JP2 = (".jp2", ".j2k", ".jpx", ".jpf")
 
 @dataclass(frozen=True)
 class OrbitalImage:
-    """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north)."""
+    """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north).
+    ``illumination`` is the sun of the image's metadata (unknown angles None); ``metadata``
+    names the sidecar it came from (None: no sidecar)."""
 
     pixels: np.ndarray
     mpp: float
     source: str
     mpp_from: str  # "geotiff" or "argument"
+    illumination: Illumination = field(default_factory=Illumination)
+    metadata: str | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -151,6 +158,9 @@ def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
                          f"or .jp2")
     arr = _to_gray(name, np.asarray(arr))
     _check_size(name, *arr.shape)
+    sidecar = sidecar_path(p)
+    sun = read_sidecar(sidecar) if sidecar is not None else Illumination()
+    meta = None if sidecar is None else str(sidecar)
     if tag_mpp is not None:
         if not (MPP_RANGE[0] <= tag_mpp <= MPP_RANGE[1]):
             raise InputError(f"{name}: GeoTIFF pixel scale {tag_mpp} m/px is out of range "
@@ -158,11 +168,42 @@ def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
         if mpp is not None and abs(mpp - tag_mpp) > 0.01 * tag_mpp:
             raise InputError(f"--mpp {mpp} disagrees with the pixel scale {tag_mpp} m/px in "
                              f"{name}; drop --mpp or correct the file")
-        return OrbitalImage(arr, float(tag_mpp), name, "geotiff")
+        return OrbitalImage(arr, float(tag_mpp), name, "geotiff", sun, meta)
     if mpp is None:
         raise InputError(f"{name}: no pixel scale in the file; give it with --mpp M "
                          f"(metres per pixel)")
-    return OrbitalImage(arr, float(mpp), name, "argument")
+    return OrbitalImage(arr, float(mpp), name, "argument", sun, meta)
+
+
+SIDECAR_KEYS = ("sun_elevation_deg", "sun_azimuth_deg")
+
+
+def sidecar_path(image_path: str | Path) -> Path | None:
+    """The metadata sidecar of an image: ``IMAGE.json`` beside ``IMAGE.png`` (any image
+    suffix), else ``IMAGE.png.json``; None when neither exists."""
+    p = Path(image_path)
+    for cand in (p.with_suffix(".json"), p.with_name(p.name + ".json")):
+        if cand != p and cand.is_file():
+            return cand
+    return None
+
+
+def read_sidecar(path: str | Path) -> Illumination:
+    """The sun of an image's sidecar JSON: an object with ``sun_elevation_deg`` (90 minus the
+    label's incidence angle) and ``sun_azimuth_deg`` (clockwise from image up, toward the
+    sun), either optional; other keys are the caller's and ignored."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{p}: not a readable JSON sidecar ({type(exc).__name__}); expected "
+                         f"an object with {' and/or '.join(SIDECAR_KEYS)}") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{p}: expected a JSON object with {' and/or '.join(SIDECAR_KEYS)}")
+    try:
+        return Illumination(doc.get("sun_elevation_deg"), doc.get("sun_azimuth_deg"))
+    except InputError as exc:
+        raise InputError(f"{p}: {str(exc).removeprefix('illumination: ')}") from None
 
 
 def check_image(image: np.ndarray, mpp: float, name: str = "image") -> np.ndarray:
