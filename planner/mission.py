@@ -145,6 +145,7 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
     illumination = cfg.illumination
     if sun_elevation_deg is not None:
         illumination = Illumination(sun_elevation_deg, illumination.sun_azimuth_deg)
-    site = detect_site(image, mpp, illumination, cfg.hazards, pit_center_px=pit_center_px,
+    site = detect_site(image, mpp, illumination, cfg.hazards, pit=cfg.pit,
+                       allow_unresolved=cfg.allow_unresolved, pit_center_px=pit_center_px,
                        log=log, source=source)
     return plan_on_map(site, cfg, seed, progress=progress, log=log)
