@@ -37,7 +37,7 @@ from planner.plan_io.write import (
     PLAN_SCHEMA_VERSION,
     RASTERS,
 )
-from planner.site import SiteMap
+from planner.site import SiteMap, site_record
 from planner.waypoints import grid_length_m, polyline_length_m
 
 # ---------------------------------------------------------------------------------------------
@@ -281,9 +281,11 @@ class _Reader:
         timings = self.get("timings_s", dict)
         t = {str(k): self.number(f"timings_s.{k}", 0.0, value=v) for k, v in timings.items()}
 
+        sun, resolution = site_record(self.doc.get("site"), self.fail)
         site = SiteMap(f, hz, pit, occupancy,
                        Illumination(cfg.illumination.sun_elevation_deg,
-                                    cfg.illumination.sun_azimuth_deg), source)
+                                    cfg.illumination.sun_azimuth_deg), source,
+                       sun=sun, resolution=resolution)
         space = build_space(costmap, masks["rover_map"], f.mpp, cands.viable_px, rim, objective)
         return Plan(f, cfg, seed, objective, best, opt, pit, hz, cands, rim,
                     masks["lander_map"], masks["rover_map"], costmap, t, source, elev, site,

@@ -109,6 +109,9 @@ def plan_document(plan: Plan, with_trace: bool = True) -> dict[str, Any]:
                     "noise_sigma": _finite_or_none(float(hz.noise_sigma)),
                     "counts": {k: int(v) for k, v in hz.counts.items()}},
         "timings_s": {k: round(v, 4) for k, v in plan.timings_s.items()},
+        # what the image could and could not tell: the sun used (given or estimated) and the
+        # smallest hazard it resolves (planner.site.SiteMap.record)
+        "site": None if plan.site is None else plan.site.record(),
     }
 
 
