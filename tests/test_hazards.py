@@ -283,8 +283,9 @@ def test_hazards_command(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_recall_on_generated_scene_across_sun_elevations(seed):
-    """Recall >= 0.9 for truth hazards of 2 m and more at sun elevations 10, 30 and 60 deg
-    (matching rule: evaluate_detection); precision printed, not asserted."""
+    """Without the steep-wall test (every contrasted feature), recall >= 0.9 for truth hazards
+    of 2 m and more at sun elevations 10, 30 and 60 deg (matching rule: evaluate_detection);
+    precision printed, not asserted."""
     try:
         from sim.scene import SceneParams, generate_scene, render_orbital
     except ImportError as exc:  # the generator is written in parallel
@@ -297,7 +298,7 @@ def test_recall_on_generated_scene_across_sun_elevations(seed):
     assert big_enough.sum() >= 20
     for elevation in (10.0, 30.0, 60.0):
         image = render_orbital(scene, sun_elevation_deg=elevation)
-        hm = detect_hazards(image, scene.frame.mpp)
+        hm = detect_hazards(image, scene.frame.mpp, HazardParams(steep_test=False))
         s = evaluate_detection(hm.occupancy, centres, diam_px, recall_mask=big_enough)
         print(f"\nscene seed {seed}, sun {elevation:.0f} deg: {s}; "
               f"occupancy {hm.occupancy.mean():.3f}")
@@ -329,9 +330,11 @@ def _render_bowls(elevation_deg: float, degraded_ratio: float) -> tuple[np.ndarr
 
 @pytest.mark.parametrize("elevation, degraded_ratio", [(10.0, 0.06), (20.0, 0.06), (30.0, 0.09)])
 def test_steepness_keeps_fresh_bowls_and_drops_degraded(elevation, degraded_ratio):
-    """Same-sized bowls, rendered with the scene's photometry: with the sun elevation given,
-    the fresh ones (walls ~40 deg) stay and the shallow ones (walls 11-16 deg) go; without it
-    both are detected (so it is the steepness test that tells them apart)."""
+    """Same-sized bowls, rendered with the scene's photometry: with the sun given (its
+    label), the fresh ones (walls ~40 deg) stay and the shallow ones (walls 11-16 deg) go;
+    without the steep-wall test both are detected (so it is the test that tells them
+    apart). Under the 10 and 20 deg suns the shallow ones cast self-shadows: the test tells
+    them from the fresh rims' shadows without using the elevation."""
     img, items = _render_bowls(elevation, degraded_ratio)
 
     def found(hm):
@@ -342,8 +345,9 @@ def test_steepness_keeps_fresh_bowls_and_drops_degraded(elevation, degraded_rati
         return np.array(out)
 
     fresh = np.array([f for *_, f in items])
-    with_sun = found(detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=elevation)))
-    without = found(detect_hazards(img, 1.0))
+    with_sun = found(detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=elevation,
+                                                           sun_azimuth_deg=125.0)))
+    without = found(detect_hazards(img, 1.0, HazardParams(steep_test=False)))
     assert with_sun[fresh].all() and not with_sun[~fresh].any(), with_sun
     assert without[fresh].all() and without[~fresh].sum() >= 2, without
 
@@ -351,7 +355,10 @@ def test_steepness_keeps_fresh_bowls_and_drops_degraded(elevation, degraded_rati
 def test_sun_elevation_validated_and_reported():
     img = draw(craters=[(100.0, 120.0, 16.0)])
     hm = detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=35.0))
-    assert hm.sun_elevation_deg == 35.0 and detect_hazards(img, 1.0).sun_elevation_deg is None
+    assert hm.sun_elevation_deg == 35.0 and hm.sun.elevation_source == "given"
+    # One crater is too few to estimate the elevation from: it stays unknown, and says so.
+    alone = detect_hazards(img, 1.0)
+    assert alone.sun_elevation_deg is None and alone.sun.elevation_source == "unknown"
     for bad in (0.0, -5.0, 95.0, float("nan")):
         with pytest.raises(InputError):
             detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=bad))
