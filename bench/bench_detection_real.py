@@ -4,7 +4,7 @@ sun elevation estimate against the scene's truth; the resolution limit. Writes
 ``docs/detection.md`` and prints the headline figures.
 
     .venv/bin/python bench/bench_detection_real.py [--out docs/detection.md]
-        [--scene-seeds 0,1,2] [--quick] [--calibrate]
+        [--scene-seeds 0,1,2] [--quick] [--calibrate] [--plans]
 
 Real images (found with ``sim.datasets.shared_path``): a labelled crater is *fresh* when it
 casts a shadow (``planner.orbital.hazards.scoring.shadowed_boxes``: its box's 5th-percentile
@@ -19,6 +19,11 @@ the odd ones are held out (``tests/test_detection.py`` asserts on them).
 Built-in scene: truth hazards of 2 m and more, the pit left out (``planner.orbital.pit``'s job):
 recall, and the ground marked against the truth hazards' share. ``--calibrate`` prints the grid
 the shadow settings were chosen from.
+
+Plans: the cases that gave "no plan" before (Table I's sun 20 and sun 30 azimuth 215 on the
+default scene; scene seeds 1-8 at sun 20 and 40 deg, azimuth 135), each planned from its image
+as ``sim.studies.experiment`` does (the elevation given, the azimuth estimated, the field
+optimiser). ``--plans`` makes only that section and replaces it in ``--out``.
 """
 
 from __future__ import annotations
@@ -257,6 +262,62 @@ def resolution_section(lines) -> None:
     lines.append("")
 
 
+PLAN_CASES = ((0, 20, 125), (0, 30, 215),
+              *((s, e, 135) for s in range(1, 9) for e in (20, 40)))
+PLANS_HEADING = "## Plans where the truth allows one"
+
+
+def plans_section(lines) -> int:
+    """Plan each of ``PLAN_CASES`` from its image; returns how many failed."""
+    from planner.config import MissionConfig
+    from planner.core.errors import InputError
+    from planner.core.illumination import Illumination
+    from planner.mission import plan_on_map
+    from planner.site import detect_site
+    from sim.scene import SceneParams, generate_scene, render_orbital
+
+    cfg = MissionConfig()
+    lines += [PLANS_HEADING, "",
+              "Cases that gave \"no plan\" before, each planned from its image (elevation "
+              "given, azimuth estimated, field optimiser, candidate seed 0; "
+              f"`{COMMAND} --plans`):", "",
+              "| scene seed | sun elev / az (deg) | result | rim goals | LZ (col, row) | "
+              "goal (col, row) | length (m) |", "|" + " --- |" * 7]
+    failed, scenes = 0, {}
+    for seed, e, az in PLAN_CASES:
+        scene = scenes.setdefault(seed, generate_scene(SceneParams(seed=seed)))
+        image = render_orbital(scene, sun_elevation_deg=float(e), sun_azimuth_deg=float(az))
+        try:
+            site = detect_site(image, scene.frame.mpp,
+                               Illumination(float(e), cfg.illumination.sun_azimuth_deg),
+                               cfg.hazards, pit=cfg.pit)
+            plan = plan_on_map(site, cfg.replace(optimizer="field"), 0)
+        except InputError as exc:
+            failed += 1
+            lines.append(f"| {seed} | {e} / {az} | no plan: {exc} | - | - | - | - |")
+        else:
+            lz, goal = plan.lz_rc, plan.goal_rc
+            lines.append(f"| {seed} | {e} / {az} | plan | {len(plan.rim_goals_rc)} | "
+                         f"{lz[1]}, {lz[0]} | {goal[1]}, {goal[0]} | {plan.length_m:.0f} |")
+        print(f"  plan: scene seed {seed} sun {e} az {az}: {lines[-1]}", flush=True)
+    lines += ["", f"{len(PLAN_CASES) - failed} of {len(PLAN_CASES)} plan.", ""]
+    return failed
+
+
+def replace_section(path: Path, section: list[str]) -> None:
+    """Put ``section`` (starting with its heading) in place of the same one in ``path``
+    (before the closing "Whole run" line when it is new)."""
+    old = path.read_text().splitlines() if path.exists() else []
+    start = next((i for i, ln in enumerate(old) if ln == section[0]), None)
+    if start is None:
+        start = end = next((i for i, ln in enumerate(old) if ln.startswith("Whole run")),
+                           len(old))
+    else:
+        end = next((i for i in range(start + 1, len(old))
+                    if old[i].startswith("## ") or old[i].startswith("Whole run")), len(old))
+    atomic_write_text(path, "\n".join(old[:start] + section + old[end:]) + "\n")
+
+
 def calibrate() -> None:
     """The grid the shadow settings were chosen from: tuning tiles and the scene's seed 0."""
     from sim.scene import SceneParams, generate_scene, render_orbital
@@ -289,9 +350,17 @@ def main() -> None:
     ap.add_argument("--scene-seeds", default="0,1,2", help="first: the table; all: the estimate")
     ap.add_argument("--quick", action="store_true", help="one scene seed, no resolution table")
     ap.add_argument("--calibrate", action="store_true", help="print the tuning grid and stop")
+    ap.add_argument("--plans", action="store_true",
+                    help="only the plans section, replaced in --out")
     args = ap.parse_args()
     if args.calibrate:
         calibrate()
+        return
+    if args.plans:
+        section: list[str] = []
+        failed = plans_section(section)
+        replace_section(Path(args.out), section)
+        print(f"plans: {len(PLAN_CASES) - failed} of {len(PLAN_CASES)}; wrote {args.out}")
         return
     seeds = [int(s) for s in args.scene_seeds.split(",")][: 1 if args.quick else None]
     t_start = time.perf_counter()
@@ -316,6 +385,7 @@ def main() -> None:
     sc = scene_section(seeds, lines)
     if not args.quick:
         resolution_section(lines)
+        plans_section(lines)
     lines += [f"Whole run: {time.perf_counter() - t_start:.0f} s.", ""]
     out = Path(args.out)
     atomic_write_text(out, "\n".join(lines))
