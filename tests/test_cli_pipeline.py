@@ -14,8 +14,10 @@ def chain(tmp_path_factory):
     root = tmp_path_factory.mktemp("chain")
     scene, plan, sim = root / "scene", root / "plan", root / "sim"
     cfg = root / "small.toml"
+    # The band reaches 200 m: from 180 m a straight route to the ~62 m rim is ~116 m, short
+    # of the 120 m asked (longer plans came only from detours round false hazards).
     cfg.write_text("requirement_m = 120.0\nlength_margin_m = 5.0\n"
-                   "[band]\ninner_m = 80.0\nouter_m = 180.0\ncandidates = 2000\n")
+                   "[band]\ninner_m = 80.0\nouter_m = 200.0\ncandidates = 2000\n")
     codes = {
         "scene": cli(["scene", "--seed", "2", "--extent", "640", "--sun-elevation", "40",
                       "--out", str(scene)]),
