@@ -98,8 +98,12 @@ def main(args: Any) -> int:
     from planner.core.raster import load_image
     from planner.orbital.hazards import detect_hazards
 
-    sun = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
+    given = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
     img = load_image(args.image, args.mpp)
+    meta = img.illumination  # an angle not given comes from the image's sidecar, if any
+    sun = Illumination(
+        meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
+        meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
     params = HazardParams(min_diameter_m=args.min_diameter, max_diameter_m=args.max_diameter,
                           sun_elevation_deg=sun.sun_elevation_deg,
                           sun_azimuth_deg=sun.sun_azimuth_deg)

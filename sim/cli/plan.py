@@ -42,11 +42,15 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    help="seed of the built-in scene when no image is given (default 0)")
     p.add_argument("--sun-elevation", type=float, metavar="DEG",
                    help="sun elevation in degrees: of the built-in scene's rendering (default "
-                   f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (from its metadata; "
-                   "sharpens hazard detection and drives photoclinometry in run/simulate)")
+                   f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (omitted: from "
+                   "IMAGE.json beside it, else estimated from the shadows, see plan.json "
+                   "site.sun); sharpens hazard detection and drives photoclinometry")
     p.add_argument("--sun-azimuth", type=float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
+    p.add_argument("--allow-unresolved", action="store_true",
+                   help="plan even when the image's pixels cannot show hazards of "
+                   "hazards.min_diameter_m; the plan records it")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
 
@@ -71,6 +75,8 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     cfg = load_config(args.config)
     changes = {k: v for k, v in (("optimizer", args.optimizer), ("objective", args.objective))
                if v is not None}
+    if args.allow_unresolved:
+        changes["allow_unresolved"] = True
     cfg = cfg.replace(**changes) if changes else cfg
     centre = parse_xy(args.pit_center, "--pit-center")
     centre_m = parse_xy(args.pit_center_m, "--pit-center-m")
@@ -92,7 +98,13 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
             "seed": args.scene_seed, "sun_elevation_deg": elev, "sun_azimuth_deg": az}}
     else:
         img = load_image(args.image, args.mpp)
-        sun = Illumination(args.sun_elevation, args.sun_azimuth)
+        # An angle not given on the command line comes from the image's metadata (its sidecar),
+        # else stays unknown for detect_site to estimate from the shadows (plan.json site.sun).
+        given = Illumination(args.sun_elevation, args.sun_azimuth)
+        meta = img.illumination
+        sun = Illumination(
+            meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
+            meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
         if sun.known:
             cfg = cfg.replace(illumination=sun)
         source = GivenImage(img.pixels, img.mpp, sun_elevation_deg=sun.sun_elevation_deg,

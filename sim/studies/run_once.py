@@ -202,6 +202,7 @@ def _scene_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None)
 
 def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
                 progress: bool) -> None:
+    from planner.core.illumination import Illumination
     from planner.mission import plan_mission
 
     r.stage = "plan"
@@ -212,10 +213,15 @@ def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
         mpp, source = float(src.mpp), src.source
     else:
         mpp, source = float(r.scene.frame.mpp), "builtin"
+    # The image's sun as its metadata gives it (both angles; an unknown one is estimated by
+    # detect_site); a built-in scene's image carries the sun it was rendered under.
+    mission = spec.mission
+    if src.sun_elevation_deg is not None or src.sun_azimuth_deg is not None:
+        mission = mission.replace(illumination=Illumination(src.sun_elevation_deg,
+                                                            src.sun_azimuth_deg))
     with _Stage(r, "plan", "plan_s"):
-        r.plan = plan_mission(r.image, mpp, spec.mission, pit_center_px=spec.pit_center_px,
-                              seed=spec.seed, progress=progress, log=log, source=source,
-                              sun_elevation_deg=src.sun_elevation_deg)
+        r.plan = plan_mission(r.image, mpp, mission, pit_center_px=spec.pit_center_px,
+                              seed=spec.seed, progress=progress, log=log, source=source)
 
 
 def _terrain(src: GivenImage, r: RunResult) -> tuple[np.ndarray, str]:

@@ -105,7 +105,10 @@ def run_image(index: int, cfg: ExperimentConfig) -> dict[str, Any]:
     # comes with them); the planner sees only the image, its scale and its sun elevation (as
     # its metadata would give it).
     spec = RunSpec(_view(cfg, cond),
-                   mission=cfg.mission.replace(optimizer="field", objective=OBJECTIVES[0]),
+                   # The paper plans its 2 m/px images too, though 2 px cannot resolve a 2 m
+                   # hazard: the experiment goes on as told (the plan records it).
+                   mission=cfg.mission.replace(optimizer="field", objective=OBJECTIVES[0],
+                                               allow_unresolved=True),
                    seed=cfg.candidate_seed, sim=None)
     run = RunResult(scene=scene)
     try:
