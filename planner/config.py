@@ -14,6 +14,12 @@ Defaults are the paper's values. A TOML file overrides any of them::
     diameter_m = 50.0
     [rover]
     width_m = 1.0
+    max_slope_deg = 20.0         # rated slope
+    [terrain]                    # slope and step layers from the DTM (or photoclinometry)
+    source = "auto"              # auto | none
+    [goal]
+    mode = "vantage"             # vantage | nearest-rim (the paper's)
+    min_view = 0.1
     [sa]
     iterations = 100
     [hazards]                    # planner.orbital.hazards.HazardParams, but the sun
@@ -45,6 +51,8 @@ from planner.orbital.hazards.params import HazardParams
 # asks the registry itself.
 OPTIMIZERS = optimizer_names()
 OBJECTIVES = ("at-least", "deviation")
+TERRAIN_SOURCES = ("auto", "none")
+GOAL_MODES = ("vantage", "nearest-rim")
 
 
 @dataclass(frozen=True)
@@ -58,7 +66,14 @@ class BandConfig:
 
 @dataclass(frozen=True)
 class LanderConfig:
-    diameter_m: float = 50.0  # the paper's LZ circle
+    """The LZ circle (``diameter_m``, the paper's: clear of hazards) and the lander's slope
+    limit: the plane over ``footprint_m`` at the LZ centre tilts at most ``max_slope_deg``
+    (the Apollo LM's legs spanned 9.4 m and it was designed for 12 deg; a smaller lander with
+    a narrower stance takes less)."""
+
+    diameter_m: float = 50.0
+    max_slope_deg: float = 10.0
+    footprint_m: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -71,6 +86,47 @@ class RoverConfig:
     margin_m: float = 0.5
     footprint: str = "square"
     goal_standoff_m: float = 3.0
+    # Rated slope: the steepest ground the rover may drive (a hard limit for the plan and the
+    # verdict's unsafe_tilt). 20 deg is the figure quoted for Chang'e 3's Yutu (140 kg).
+    max_slope_deg: float = 20.0
+    # Largest step (bump or hole against the plane of the footprint) it may straddle: its
+    # ground clearance (models/rover.xml).
+    max_step_m: float = 0.18
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    """Terrain layers of the costmap (``planner.terrain``). ``source``: ``"auto"`` plans on the
+    DTM given, else on photoclinometry from the image when its sun is known; ``"none"`` plans
+    on the hazard map alone (the paper). Slopes are over ``rover_baseline_m``. The plan keeps
+    ``slope_margin_deg`` under the rated slope on the DTM: an orbital DTM smooths crater walls
+    narrower than its resolution (``bench/bench_terrain.py`` measures by how much). Cost per
+    metre grows as ``slope_cost * (slope / limit)^2`` up to the limit, and ``step_cost * step /
+    max_step``; ground steeper than ``wall_slope_deg`` is a hazard (a wall) for the lander and
+    the rover alike, even where the image detector missed it."""
+
+    source: str = "auto"
+    rover_baseline_m: float = 3.0
+    slope_margin_deg: float = 6.0
+    slope_cost: float = 2.0
+    step_cost: float = 1.0
+    wall_slope_deg: float = 25.0
+
+
+@dataclass(frozen=True)
+class GoalConfig:
+    """The goal. ``"vantage"``: a place on the rim where the rover can stand (free, within its
+    slope limit, ``rover.goal_standoff_m`` to ``+ search_m`` back from the pit's edge) and
+    from whose camera, ``mast_height_m`` above the ground, at least ``min_view`` of the pit's
+    floor and walls (by surface area, on the DTM) is in sight; candidates every ``spacing_m``.
+    ``"nearest-rim"``: the paper's goal, the ring of rim cells at the stand-off, each start
+    paired with the nearest (Table I)."""
+
+    mode: str = "vantage"
+    search_m: float = 15.0
+    spacing_m: float = 3.0
+    mast_height_m: float = 1.0
+    min_view: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -100,6 +156,8 @@ class MissionConfig:
     band: BandConfig = field(default_factory=BandConfig)
     lander: LanderConfig = field(default_factory=LanderConfig)
     rover: RoverConfig = field(default_factory=RoverConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
     sa: SAConfig = field(default_factory=SAConfig)
     # Detection settings; the sun is not among them (it is the image's, in `illumination`).
     hazards: HazardParams = field(default_factory=HazardParams)
@@ -143,6 +201,31 @@ def validate(cfg: MissionConfig) -> None:
          f"rover.goal_standoff_m must be >= 0, got {cfg.rover.goal_standoff_m}")
     need(cfg.rover.footprint in ("square", "disc"),
          f"rover.footprint must be 'square' or 'disc', got {cfg.rover.footprint!r}")
+    r, t, g, ld = cfg.rover, cfg.terrain, cfg.goal, cfg.lander
+    need(0 < r.max_slope_deg < 60, f"rover.max_slope_deg must be in (0, 60), got "
+         f"{r.max_slope_deg}")
+    need(r.max_step_m > 0, f"rover.max_step_m must be > 0, got {r.max_step_m}")
+    need(0 < ld.max_slope_deg < 60 and ld.footprint_m > 0,
+         f"lander.max_slope_deg must be in (0, 60) and lander.footprint_m > 0, got "
+         f"{ld.max_slope_deg}, {ld.footprint_m}")
+    need(t.source in TERRAIN_SOURCES, f"terrain.source must be one of "
+         f"{', '.join(TERRAIN_SOURCES)}, got {t.source!r}")
+    need(t.rover_baseline_m > 0, f"terrain.rover_baseline_m must be > 0, got "
+         f"{t.rover_baseline_m}")
+    need(0 <= t.slope_margin_deg < r.max_slope_deg,
+         f"terrain.slope_margin_deg must be in [0, rover.max_slope_deg), got "
+         f"{t.slope_margin_deg}")
+    need(t.slope_cost >= 0 and t.step_cost >= 0,
+         f"terrain.slope_cost and step_cost must be >= 0, got {t.slope_cost}, {t.step_cost}")
+    need(r.max_slope_deg <= t.wall_slope_deg < 90,
+         f"terrain.wall_slope_deg must be in [rover.max_slope_deg, 90), got "
+         f"{t.wall_slope_deg}")
+    need(g.mode in GOAL_MODES, f"goal.mode must be one of {', '.join(GOAL_MODES)}, got "
+         f"{g.mode!r}")
+    need(g.search_m >= 0 and g.spacing_m > 0 and g.mast_height_m > 0,
+         f"goal.search_m must be >= 0, goal.spacing_m and mast_height_m > 0, got "
+         f"{g.search_m}, {g.spacing_m}, {g.mast_height_m}")
+    need(0 <= g.min_view <= 1, f"goal.min_view must be in [0, 1], got {g.min_view}")
     need(1 <= cfg.sa.iterations <= 100_000, f"sa.iterations must be 1..100000, "
          f"got {cfg.sa.iterations}")
     need(cfg.sa.t0_m > 0, f"sa.t0_m must be > 0, got {cfg.sa.t0_m}")
@@ -161,7 +244,8 @@ def validate(cfg: MissionConfig) -> None:
                          ) from None
 
 
-_SECTIONS = {"band": BandConfig, "lander": LanderConfig, "rover": RoverConfig, "sa": SAConfig,
+_SECTIONS = {"band": BandConfig, "lander": LanderConfig, "rover": RoverConfig,
+             "terrain": TerrainConfig, "goal": GoalConfig, "sa": SAConfig,
              "hazards": HazardParams, "illumination": Illumination}
 
 

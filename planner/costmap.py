@@ -6,7 +6,10 @@ more where a layer adds cost (slope, sun, ...), ``inf`` where impassable; the pi
 ``mpp * step * (c[a] + c[b]) / 2`` (see ``planner.search._kernels``).
 
 Each layer is one concept: ``ObstacleLayer`` turns a mask (an occupancy grid or a C-space) into
-``inf``; ``ArrayLayer`` adds a non-negative cost per metre from an array, scaled by a weight.
+``inf``; ``ArrayLayer`` adds a non-negative cost per metre from an array, scaled by a weight;
+``LimitLayer`` is a terrain quantity with a hard limit, a cost that grows toward it and ``inf``
+beyond (``slope_layer``: slope over the rover's footprint against its planning limit;
+``step_layer``: the step against the clearance).
 Layers add into a float64 accumulator that is rounded to float32 once at the end; additions
 commute and ``inf + x = inf``, so the order of the layers does not matter (up to rounding).
 """
@@ -86,6 +89,49 @@ class ArrayLayer:
         _check_shape(self.name, self.values, cost.shape)
         if self.weight != 0.0:
             cost += self.weight * self.values
+
+
+@dataclass(frozen=True)
+class LimitLayer:
+    """A terrain quantity ``values`` (>= 0) with a hard limit: cells above ``limit`` are
+    impassable; below it a cell costs ``weight * (value / limit) ** exponent`` more per metre
+    (so at the limit ``weight`` more; flat ground nothing)."""
+
+    values: np.ndarray
+    limit: float
+    weight: float = 1.0
+    exponent: float = 2.0
+    name: str = "limit"
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=np.float32)
+        if v.ndim != 2 or not np.isfinite(v).all() or (v.size and float(v.min()) < 0.0):
+            raise InputError(f"cost layer {self.name!r} values must be a finite 2-D grid >= 0")
+        for key in ("limit", "weight", "exponent"):
+            x = getattr(self, key)
+            if not np.isfinite(x) or x < 0 or (key == "limit" and x == 0):
+                raise InputError(f"cost layer {self.name!r} {key} must be finite and "
+                                 f"{'> 0' if key == 'limit' else '>= 0'}, got {x}")
+        object.__setattr__(self, "values", v)
+
+    def apply(self, cost: np.ndarray) -> None:
+        _check_shape(self.name, self.values, cost.shape)
+        v = self.values
+        if self.weight != 0.0:
+            cost += self.weight * np.minimum(v / np.float32(self.limit), 1.0) ** self.exponent
+        cost[v > self.limit] = np.inf
+
+
+def slope_layer(slope_deg: np.ndarray, limit_deg: float, weight: float) -> LimitLayer:
+    """Slope over the rover's footprint: impassable above ``limit_deg``, costing up to
+    ``weight`` more per metre as it approaches it (quadratically: gentle ground is nearly
+    free, ground near the limit is avoided unless the detour is long)."""
+    return LimitLayer(slope_deg, limit_deg, weight, 2.0, "slope")
+
+
+def step_layer(step_m: np.ndarray, max_step_m: float, weight: float) -> LimitLayer:
+    """Step over the rover's footprint: impassable above the clearance, linear cost below."""
+    return LimitLayer(step_m, max_step_m, weight, 1.0, "step")
 
 
 def compose(layers: Iterable[Layer], shape: tuple[int, int]) -> np.ndarray:

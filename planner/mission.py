@@ -2,12 +2,14 @@
 
 ``detect_site(image, mpp, illumination, params) -> SiteMap`` (``planner.site``) runs the
 orbital stages (hazards, pit); ``site_from_masks`` makes a site from a caller's own maps.
-``plan_on_map(site, config, seed) -> Plan`` plans on any site: configuration spaces -> LZ
-candidates -> goals (KNN) -> costmap -> the optimiser named in the config (looked up in
-``planner.optimize.registry``) -> waypoints. ``planning_space`` stops before the optimiser
-and gives the solution space a study can run its own optimisers on.
-``plan_mission(image, mpp, mission)`` is ``plan_on_map(detect_site(...))``.
-Each stage is its own module, plain data in and out.
+``plan_on_map(site, config, seed, terrain=...) -> Plan`` plans on any site: terrain layers
+(slope, step, walls; ``planner.terrain``) -> configuration spaces -> LZ candidates -> goal
+sites (vantages or the nearest rim; ``planner.goals``) -> costmap -> the optimiser named in
+the config (looked up in ``planner.optimize.registry``) -> waypoints. ``planning_space`` stops
+before the optimiser and gives the solution space a study can run its own optimisers on.
+``plan_mission(image, mpp, mission, terrain=...)`` is ``plan_on_map(detect_site(...))``; when
+no terrain is given it estimates one by photoclinometry from the image (when the sun is known)
+and says so in the plan's notes. Each stage is its own module, plain data in and out.
 """
 
 from __future__ import annotations
@@ -21,29 +23,19 @@ from planner.candidates import Candidates, classify, sample_band
 from planner.config import MissionConfig
 from planner.core.errors import InputError
 from planner.core.illumination import Illumination
-from planner.costmap import ObstacleLayer, compose
-from planner.cspace import clearance_m, lander_cspace, rover_cspace
+from planner.costmap import Layer, ObstacleLayer, compose, slope_layer, step_layer
+from planner.cspace import lander_cspace, rover_cspace
+from planner.goals import GoalSites, goal_sites, rim_goal_cells
 from planner.objective import Objective, make_objective
 from planner.optimize.registry import get_optimizer
 from planner.optimize.space import SolutionSpace, build_space
 from planner.plan import Plan
 from planner.plan_io import PLAN_SCHEMA_VERSION
 from planner.site import Log, SiteMap, detect_site, site_from_masks, stage
+from planner.terrain import Terrain, TerrainLayers, terrain_from_image, terrain_layers
 
-__all__ = ["PLAN_SCHEMA_VERSION", "Plan", "PlanningSpace", "SiteMap", "detect_site",
+__all__ = ["PLAN_SCHEMA_VERSION", "Plan", "PlanningSpace", "SiteMap", "Terrain", "detect_site",
            "plan_mission", "plan_on_map", "planning_space", "rim_goal_cells", "site_from_masks"]
-
-
-def rim_goal_cells(pit_mask: np.ndarray, rover_obstacle: np.ndarray, mpp: float,
-                   standoff_m: float) -> np.ndarray:
-    """Goal sites: a one-cell ring ``standoff_m`` back from the pit edge, free for the rover.
-
-    The paper's goals are the rim pixels themselves; with the rover's footprint (and margin) the
-    cells at the edge are in collision, and a real rover stops short of a near-vertical wall.
-    """
-    d = clearance_m(pit_mask, mpp)
-    ring = (d > standoff_m) & (d <= standoff_m + mpp) & ~rover_obstacle
-    return np.argwhere(ring).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -52,28 +44,51 @@ class PlanningSpace:
 
     site: SiteMap
     lander_obstacle: np.ndarray  # bool lander C-space (True = an LZ centre there is unsafe)
-    rover_obstacle: np.ndarray  # bool rover C-space
+    rover_obstacle: np.ndarray  # bool: impassable for the rover (C-space and terrain limits)
     candidates: Candidates
     rim_goals_rc: np.ndarray  # (G, 2) int64 goal sites
     costmap: np.ndarray
     objective: Objective
     space: SolutionSpace
     timings_s: dict[str, float]
+    terrain: TerrainLayers | None = None
+    goals: GoalSites | None = None
+    notes: tuple[str, ...] = ()
+
+
+def _terrain_note(terrain: Terrain | None, cfg: MissionConfig) -> str:
+    if cfg.terrain.source == "none":
+        return "terrain: not used (terrain.source = 'none'): planned on the hazard map alone"
+    if terrain is None:
+        return ("terrain: none (no DTM given, and photoclinometry needs the sun's elevation "
+                "and azimuth): slopes unknown, planned on the hazard map alone")
+    return f"terrain: {terrain.describe()}"
 
 
 def planning_space(site: SiteMap, config: MissionConfig | None = None, seed: int = 0, *,
-                   log: Log | None = None) -> PlanningSpace:
-    """C-spaces, LZ candidates (drawn with ``seed``), rim goals, costmap and the solution space
-    of ``site``. Raises ``InputError`` when the band misses the image, no LZ is viable or the
-    rim is blocked, saying why."""
+                   terrain: Terrain | None = None, log: Log | None = None) -> PlanningSpace:
+    """Terrain layers, C-spaces, LZ candidates (drawn with ``seed``), goal sites, costmap and
+    the solution space of ``site``; ``terrain`` is the elevation to plan on (None: the hazard
+    map alone). Raises ``InputError`` when the band misses the image, no LZ is viable or no
+    goal site is left, saying why (and, for the rim, what would open it)."""
     cfg = config or MissionConfig()
     mpp = site.frame.mpp
-    occupancy = site.occupancy
     t: dict[str, float] = {}
+    notes = [_terrain_note(terrain, cfg)]
+    layers = None
+    if terrain is not None and cfg.terrain.source != "none":
+        if terrain.frame.shape != site.frame.shape:
+            raise InputError(f"terrain grid {terrain.frame.shape} is not the site's "
+                             f"{site.frame.shape}")
+        with stage(t, "terrain", log):
+            layers = terrain_layers(terrain, cfg)
+    occupancy = site.occupancy if layers is None else site.occupancy | layers.wall
     with stage(t, "cspace", log):
         lander_obs = lander_cspace(occupancy, mpp, cfg.lander.diameter_m)
-        rover_obs = rover_cspace(occupancy, mpp, cfg.rover.width_m, cfg.rover.margin_m,
-                                 cfg.rover.footprint)
+        if layers is not None:
+            lander_obs |= layers.lander_too_steep
+        hazard_obs = rover_cspace(occupancy, mpp, cfg.rover.width_m, cfg.rover.margin_m,
+                                  cfg.rover.footprint)
     with stage(t, "candidates", log):
         px = sample_band(tuple(site.pit.center_px), cfg.band.inner_m, cfg.band.outer_m, mpp,
                          cfg.band.candidates, seed)
@@ -83,19 +98,27 @@ def planning_space(site: SiteMap, config: MissionConfig | None = None, seed: int
                              f"the pit lies outside the image; use a larger image or a smaller "
                              f"band")
         if not cands.viable.any():
+            slope = (f" or tilt more than lander.max_slope_deg = {cfg.lander.max_slope_deg:g} "
+                     f"deg" if layers is not None else "")
             raise InputError(f"no viable landing zone: all {len(px)} candidates in the band "
-                             f"are within {cfg.lander.diameter_m / 2:g} m of a hazard or off the "
-                             f"image; widen the band or reduce lander.diameter_m")
-    objective = make_objective(cfg.objective, cfg.requirement_m, cfg.length_margin_m)
-    with stage(t, "goals", log):
-        rim = rim_goal_cells(site.pit.mask, rover_obs, mpp, cfg.rover.goal_standoff_m)
-        if len(rim) == 0:
-            raise InputError("no rim goal: the whole pit rim is blocked for the rover; reduce "
-                             "rover.goal_standoff_m or rover.margin_m")
+                             f"are within {cfg.lander.diameter_m / 2:g} m of a hazard{slope} or "
+                             f"off the image; widen the band or reduce lander.diameter_m")
     with stage(t, "costmap", log):
-        costmap = compose([ObstacleLayer(rover_obs)], rover_obs.shape)
-    space = build_space(costmap, rover_obs, mpp, cands.viable_px, rim, objective)
-    return PlanningSpace(site, lander_obs, rover_obs, cands, rim, costmap, objective, space, t)
+        cost_layers: list[Layer] = [ObstacleLayer(hazard_obs)]
+        if layers is not None:
+            cost_layers += [slope_layer(layers.rover_slope_deg, layers.slope_limit_deg,
+                                        cfg.terrain.slope_cost),
+                            step_layer(layers.step_m, layers.max_step_m, cfg.terrain.step_cost)]
+        costmap = compose(cost_layers, hazard_obs.shape)
+        blocked = ~np.isfinite(costmap)
+    with stage(t, "goals", log):
+        goals = goal_sites(site.pit.mask, blocked, hazard_obs, layers, cfg, mpp)
+    notes.append(goals.note)
+    min_view = cfg.goal.min_view if goals.vantages is not None else 0.0
+    objective = make_objective(cfg.objective, cfg.requirement_m, cfg.length_margin_m, min_view)
+    space = build_space(costmap, blocked, mpp, cands.viable_px, goals.cells_rc, objective)
+    return PlanningSpace(site, lander_obs, blocked, cands, goals.cells_rc, costmap, objective,
+                         space, t, layers, goals, tuple(notes))
 
 
 def _as_made(cfg: MissionConfig, site: SiteMap) -> MissionConfig:
@@ -108,12 +131,14 @@ def _as_made(cfg: MissionConfig, site: SiteMap) -> MissionConfig:
 
 
 def plan_on_map(site: SiteMap, config: MissionConfig | None = None, seed: int = 0, *,
-                progress: bool = False, log: Log | None = None) -> Plan:
+                terrain: Terrain | None = None, progress: bool = False,
+                log: Log | None = None) -> Plan:
     """Plan a landing zone, rover route and rim goal on a site map (``detect_site`` or
-    ``site_from_masks``) with the optimiser ``config.optimizer``. ``seed`` draws the LZ
-    candidates and seeds the optimiser. Raises ``InputError`` when no plan can be made."""
+    ``site_from_masks``) with the optimiser ``config.optimizer``, on ``terrain`` (an orbital
+    DTM, ``planner.terrain``; None: the hazard map alone). ``seed`` draws the LZ candidates
+    and seeds the optimiser. Raises ``InputError`` when no plan can be made."""
     cfg = config or MissionConfig()
-    ps = planning_space(site, cfg, seed, log=log)
+    ps = planning_space(site, cfg, seed, terrain=terrain, log=log)
     t = {**site.timings_s, **ps.timings_s}
     optimize = get_optimizer(cfg.optimizer)
     with stage(t, "optimize", log):
@@ -124,15 +149,37 @@ def plan_on_map(site: SiteMap, config: MissionConfig | None = None, seed: int = 
     return Plan(site.frame, _as_made(cfg, site), seed, ps.objective, result.best, result,
                 site.pit, site.hazards, ps.candidates, ps.rim_goals_rc, ps.lander_obstacle,
                 ps.rover_obstacle, ps.costmap, t, site.source,
-                site.illumination.sun_elevation_deg, site, ps.space)
+                site.illumination.sun_elevation_deg, site, ps.space, ps.terrain, ps.goals,
+                list(ps.notes))
+
+
+def image_terrain(image: np.ndarray, site: SiteMap, log: Log | None = None) -> Terrain | None:
+    """Photoclinometry from the image when its sun is known (the elevation given, the azimuth
+    given or estimated by hazard detection); None otherwise."""
+    e = site.illumination.sun_elevation_deg
+    a = site.illumination.sun_azimuth_deg
+    if a is None:
+        a = site.hazards.sun_azimuth_deg
+    if e is None or a is None:
+        return None
+    t: dict[str, float] = {}
+    with stage(t, "photoclinometry", log):
+        terrain = terrain_from_image(image, site.frame, Illumination(e, a))
+    site.timings_s.update(t)
+    return terrain
 
 
 def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = None, *,
                  pit_center_px: tuple[float, float] | None = None, seed: int = 0,
                  progress: bool = False, log: Log | None = None,
-                 source: str = "array", sun_elevation_deg: float | None = None) -> Plan:
+                 source: str = "array", sun_elevation_deg: float | None = None,
+                 terrain: Terrain | None = None) -> Plan:
     """Plan a landing zone, rover route and rim goal from an orbital image:
-    ``plan_on_map(detect_site(image, mpp, mission.illumination, mission.hazards), mission)``.
+    ``plan_on_map(detect_site(image, mpp, mission.illumination, mission.hazards), mission,
+    terrain=terrain)``. ``terrain`` is a co-registered orbital DTM on the image grid
+    (``planner.terrain.load_terrain`` for ``--dem FILE``); without one (and with
+    ``terrain.source = "auto"``) the plan is made on photoclinometry from the image when its
+    sun is known, and the plan's notes say so.
 
     ``image`` is 2-D uint8/uint16 (row 0 north), ``mpp`` metres per pixel, ``pit_center_px`` an
     optional ``(col, row)`` hint. ``sun_elevation_deg``, when given, overrides the
@@ -147,4 +194,6 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
         illumination = Illumination(sun_elevation_deg, illumination.sun_azimuth_deg)
     site = detect_site(image, mpp, illumination, cfg.hazards, pit_center_px=pit_center_px,
                        log=log, source=source)
-    return plan_on_map(site, cfg, seed, progress=progress, log=log)
+    if terrain is None and cfg.terrain.source == "auto":
+        terrain = image_terrain(image, site, log)
+    return plan_on_map(site, cfg, seed, terrain=terrain, progress=progress, log=log)

@@ -3,6 +3,10 @@
 ``deviation`` is the paper's: minimise |L - R|. It is happy with a plan short of the
 requirement (the paper's own final path was 541.8 m against 550 m). ``at-least`` is what the
 mission means: L >= R with the least excess; a short plan always loses to any long-enough one.
+
+A goal must also be worth driving to: ``min_view`` is the least fraction of the pit a vantage
+must see (``planner.vantage``). The solution space holds only goals that meet it, so the
+energy stays a function of the length; ``meets_requirement`` checks both.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ class Objective:
     name: str
     requirement_m: float
     margin_m: float = 0.0
+    min_view: float = 0.0
 
     @property
     def target_m(self) -> float:
@@ -33,11 +38,14 @@ class Objective:
         excess = length_m - self.target_m
         return excess if excess >= 0 else SHORT_PENALTY_M - excess
 
-    def meets_requirement(self, length_m: float) -> bool:
-        return math.isfinite(length_m) and length_m >= self.requirement_m
+    def meets_requirement(self, length_m: float, view: float | None = None) -> bool:
+        """The traverse is long enough and (when ``view`` is given) the goal sees enough."""
+        ok = math.isfinite(length_m) and length_m >= self.requirement_m
+        return ok and (view is None or not math.isfinite(view) or view >= self.min_view)
 
 
-def make_objective(name: str, requirement_m: float, margin_m: float = 0.0) -> Objective:
+def make_objective(name: str, requirement_m: float, margin_m: float = 0.0,
+                   min_view: float = 0.0) -> Objective:
     if name not in ("deviation", "at-least"):
         raise ValueError(f"unknown objective {name!r}")
-    return Objective(name, requirement_m, margin_m)
+    return Objective(name, requirement_m, margin_m, min_view)

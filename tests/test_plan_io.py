@@ -89,12 +89,31 @@ def assert_same_plan(a, b) -> None:
     assert a.timings_s == pytest.approx(b.timings_s, abs=1e-4)
     np.testing.assert_array_equal(a.space.starts_rc, b.space.starts_rc)
     np.testing.assert_array_equal(a.space.goals_rc, b.space.goals_rc)
+    assert (a.terrain is None) == (b.terrain is None)
+    if a.terrain is not None:
+        assert (a.terrain.terrain.kind, a.terrain.terrain.source, a.terrain.terrain.trust) == \
+            (b.terrain.terrain.kind, b.terrain.terrain.source, b.terrain.terrain.trust)
+        for key in ("rover_slope_deg", "step_m", "lander_slope_deg", "wall"):
+            np.testing.assert_array_equal(getattr(a.terrain, key), getattr(b.terrain, key),
+                                          err_msg=key)
+        np.testing.assert_array_equal(a.route_terrain.slope_deg, b.route_terrain.slope_deg)
+    assert a.goals.mode == b.goals.mode and a.notes == b.notes
+    np.testing.assert_array_equal(a.goals.edge, b.goals.edge)
+    assert (a.goals.vantages is None) == (b.goals.vantages is None)
+    if a.goals.vantages is not None:
+        for key in ("cells_rc", "view", "edge_m", "targets_rc", "weights"):
+            np.testing.assert_array_equal(getattr(a.goals.vantages, key),
+                                          getattr(b.goals.vantages, key), err_msg=key)
+        assert a.goal_view == b.goal_view
     assert a.summary() == b.summary()
 
 
 def test_round_trip_small_plan(sa_plan, saved, site):
     out, paths = saved
-    assert set(paths) == {*RASTERS, "arrays", "overlay", "plan"}
+    # Planned on photoclinometry (sun elevation given, azimuth estimated): the elevation it was
+    # planned on is part of the product.
+    assert sa_plan.terrain is not None and sa_plan.terrain.terrain.kind == "photoclinometry"
+    assert set(paths) == {*RASTERS, "arrays", "overlay", "plan", "terrain"}
     assert not [p for p in out.iterdir() if p.name.startswith(".")]  # no temporary left
     back = load_plan(out)
     assert_same_plan(back, sa_plan)
@@ -106,6 +125,14 @@ def test_round_trip_small_plan(sa_plan, saved, site):
     assert doc["provenance"] == {"builtin_scene": {"seed": 0}}
     assert doc["config"]["illumination"]["sun_elevation_deg"] == 30.0
     assert doc["rover_map"]["file"] == "rover_map.png"
+    assert doc["schema_version"] == 3 and doc["costmap"]["layers"] == ["obstacles", "slope",
+                                                                      "step"]
+    route = doc["terrain"]["route"]
+    assert route["worst_slope_deg"] == pytest.approx(max(route["profile"]["slope_deg"]),
+                                                     abs=0.01)
+    assert route["worst_slope_deg"] <= doc["terrain"]["slope_limit_deg"]
+    assert doc["goal"]["view"] >= doc["vantages"]["min_view"]
+    assert any(n.startswith("terrain: photoclinometry") for n in doc["notes"])
     # The rover map PNG is the rover C-space, lossless.
     png = cv2.imread(str(out / "rover_map.png"), cv2.IMREAD_UNCHANGED)
     np.testing.assert_array_equal(png == 255, sa_plan.rover_obstacle)
@@ -219,6 +246,14 @@ CORRUPTIONS = {
                    "candidates_px"),
     "arrays garbage": (lambda o, d: (o / ARRAYS_FILE).write_bytes(b"PK\x03\x04junk"),
                        "arrays.file"),
+    # the terrain it was planned on
+    "terrain kind": (lambda o, d: _set(d, "terrain.kind", "lidar"), "terrain.kind"),
+    "terrain missing": (lambda o, d: (o / "terrain_m.tif").unlink(), "terrain.file"),
+    "terrain garbage": (lambda o, d: (o / "terrain_m.tif").write_bytes(b"II*\x00junk"),
+                        "terrain.file"),
+    "terrain limit": (lambda o, d: _set(d, "terrain.slope_limit_deg", 30.0),
+                      "terrain.slope_limit_deg"),
+    "vantages": (lambda o, d: _npz_without(o, "vantage_view", np.zeros(3)), "vantage_"),
 }
 
 
@@ -232,6 +267,35 @@ def test_corrupted_plan_gives_one_line_error(saved, tmp_path, case):
         load_plan(out)
     msg = str(e.value)
     assert "\n" not in msg and PLAN_FILE in msg and field in msg, msg
+
+
+def test_version_2_plan_reads_back(site, tmp_path):
+    """A plan.json of version 2 (before terrain and vantages) still loads: the paper's
+    planner, a costmap of obstacles only."""
+    from planner.config import GoalConfig, TerrainConfig
+
+    _, image = site
+    cfg = _cfg("field").replace(terrain=TerrainConfig(source="none"),
+                                goal=GoalConfig(mode="nearest-rim"))
+    plan = plan_mission(image, 1.0, cfg, seed=2, sun_elevation_deg=30.0)
+    save_plan(plan, tmp_path)
+    doc = json.loads((tmp_path / PLAN_FILE).read_text())
+    for key in ("vantages", "terrain", "notes"):
+        del doc[key]
+    for key in ("terrain", "goal"):
+        del doc["config"][key]
+    for key in ("max_slope_deg", "max_step_m"):
+        del doc["config"]["rover"][key]
+    for key in ("max_slope_deg", "footprint_m"):
+        del doc["config"]["lander"][key]
+    doc["goal"] = {k: doc["goal"][k] for k in ("px", "m")}
+    doc["schema_version"] = 2
+    (tmp_path / PLAN_FILE).write_text(json.dumps(doc))
+    back = load_plan(tmp_path)
+    assert back.terrain is None and back.goals.mode == "nearest-rim"
+    assert back.config == plan.config  # the config as made (with the image's sun)
+    assert back.lz_rc == plan.lz_rc and back.goal_rc == plan.goal_rc
+    np.testing.assert_array_equal(back.costmap, plan.costmap)
 
 
 def test_unreadable_plan_files(tmp_path):

@@ -18,8 +18,10 @@ energy found.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
+import numba as nb
 import numpy as np
 
 from planner.objective import Objective
@@ -36,23 +38,49 @@ def _energy_vec(obj: Objective, length: np.ndarray) -> np.ndarray:
     return np.array([obj.energy(float(x)) for x in length])
 
 
+@nb.njit(cache=True)
+def _path_lengths(next_hop, starts, cols):  # pragma: no cover - compiled
+    """Grid length (cells) of the field's path from each flat start to its source: a walk
+    along ``next_hop`` (-1 at a source). On a map with cost layers the field's distance is a
+    cost, a loose bound on the length; the walk gives the length itself."""
+    out = np.empty(starts.size, dtype=np.float64)
+    for i in range(starts.size):
+        v = starts[i]
+        total = 0.0
+        n = 0
+        while next_hop[v] >= 0 and n < next_hop.size:
+            u = next_hop[v]
+            d = abs(u - v)
+            total += 1.0 if d == 1 or d == cols else math.sqrt(2.0)
+            v = u
+            n += 1
+        out[i] = total
+    return out
+
+
 def field_optimum(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, starts_rc: np.ndarray,
-                  goals_rc: np.ndarray, objective: Objective) -> tuple[OptimizerResult, object]:
-    """Best start (and the rim goal its shortest path reaches). Returns the result and the field."""
+                  goals_rc: np.ndarray, objective: Objective,
+                  simplify_cost: np.ndarray | None = None) -> tuple[OptimizerResult, object]:
+    """Best start (and the rim goal its least-cost path reaches). Returns the result and the
+    field. ``simplify_cost``: the costmap, when the waypoints must respect its costs."""
     fld = distance_field(costmap, mpp, goals_rc)
     s = np.asarray(starts_rc, dtype=np.int64)
     grid_d = fld.dist_m[s[:, 0], s[:, 1]].astype(np.float64)
-    # The field's value is path *cost*; on a map with extra cost layers the grid length is no
-    # longer than the cost (costs >= 1 per metre), so it remains a valid upper bound.
     src = fld.source_index[s[:, 0], s[:, 1]]
     reach = np.isfinite(grid_d) & (src >= 0)
+    # The field's value is the path's *cost*; with cost layers its grid length (the polyline's
+    # upper bound) is shorter: walk the paths of the reachable starts for it.
+    hi_len = grid_d.copy()
+    if simplify_cost is not None and reach.any():
+        flat = (s[reach, 0] * fld.shape[1] + s[reach, 1]).astype(np.int64)
+        hi_len[reach] = _path_lengths(fld.next_hop.ravel(), flat, np.int64(fld.shape[1])) * mpp
     eucl = np.full(len(s), np.inf)
     g = goals_rc[np.clip(src, 0, None)]
     eucl[reach] = np.hypot(*(s[reach] - g[reach]).T.astype(np.float64)) * mpp
     target = objective.target_m
     lb = np.full(len(s), np.inf)
     idx = np.flatnonzero(reach)
-    lo, hi = eucl[idx], grid_d[idx]
+    lo, hi = eucl[idx], hi_len[idx]
     mid = np.clip(target, lo, hi)
     lb[idx] = np.minimum(np.minimum(_energy_vec(objective, lo), _energy_vec(objective, hi)),
                          _energy_vec(objective, mid))
@@ -65,7 +93,8 @@ def field_optimum(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, starts_
         cell = (int(s[i, 0]), int(s[i, 1]))
         path = fld.path_from(cell)
         goal = (int(goals_rc[src[i], 0]), int(goals_rc[src[i], 1]))
-        ev = evaluate_path(int(i), cell, goal, path, float(grid_d[i]), obstacle, mpp, objective)
+        ev = evaluate_path(int(i), cell, goal, path, float(grid_d[i]), obstacle, mpp, objective,
+                           costmap=simplify_cost)
         evaluated += 1
         if ev.reachable and (best is None or ev.energy < best.energy):
             best = ev
@@ -77,5 +106,5 @@ def optimize(space: SolutionSpace, config: MissionConfig, seed: int = 0,
     """The registry's entry: the exact optimum over each start and its path-nearest rim goal
     (deterministic: ``seed`` and ``progress`` are unused)."""
     result, _ = field_optimum(space.costmap, space.obstacle, space.mpp, space.starts_rc,
-                              space.rim_goals_rc, space.objective)
+                              space.rim_goals_rc, space.objective, space.simplify_cost)
     return result

@@ -41,11 +41,14 @@ def unreachable(index: int, start: tuple[int, int], goal: tuple[int, int],
 
 def evaluate_path(index: int, start: tuple[int, int], goal: tuple[int, int],
                   path_rc: np.ndarray | None, cost_m: float, obstacle: np.ndarray, mpp: float,
-                  objective: Objective, expanded: int = 0) -> Evaluation:
-    """Turn a grid path into waypoints and score the length the rover will drive."""
+                  objective: Objective, expanded: int = 0,
+                  costmap: np.ndarray | None = None) -> Evaluation:
+    """Turn a grid path into waypoints and score the length the rover will drive. With
+    ``costmap`` (a map with cost layers) the waypoints respect its costs too
+    (``planner.waypoints.simplify``)."""
     if path_rc is None:
         return unreachable(index, start, goal, expanded)
-    wp = simplify_path(path_rc, obstacle, mpp)
+    wp = simplify_path(path_rc, obstacle, mpp, costmap)
     return Evaluation(index, start, goal, path_rc, wp.polyline, wp.grid_length_m,
                       wp.polyline_length_m, float(cost_m), objective.energy(wp.polyline_length_m),
                       expanded)
@@ -61,6 +64,7 @@ class PairProblem:
     starts_rc: np.ndarray  # (n, 2) int
     goals_rc: np.ndarray  # (n, 2) int
     objective: Objective
+    simplify_cost: np.ndarray | None = None  # the costmap when it has cost layers
     _planner: AStarPlanner | None = None
     _memo: dict[int, Evaluation] = field(default_factory=dict)
     queries: int = 0
@@ -82,6 +86,6 @@ class PairProblem:
         res = self._planner.plan(start, goal)
         self.queries += 1
         ev = evaluate_path(i, start, goal, res.path, res.cost_m, self.obstacle, self.mpp,
-                           self.objective, int(res.expanded))
+                           self.objective, int(res.expanded), self.simplify_cost)
         self._memo[i] = ev
         return ev

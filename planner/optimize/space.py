@@ -29,10 +29,17 @@ class SolutionSpace:
     goals_rc: np.ndarray  # (n, 2) int64 the KNN rim goal of each start
     rim_goals_rc: np.ndarray  # (G, 2) int64 every rim goal site
     objective: Objective
+    cost_layers: bool = False  # finite costs differ: waypoints must respect them too
 
     @property
     def size(self) -> int:
         return len(self.starts_rc)
+
+    @property
+    def simplify_cost(self) -> np.ndarray | None:
+        """The costmap for the waypoint simplification when it has cost layers, else None
+        (then free is enough: ``planner.waypoints``)."""
+        return self.costmap if self.cost_layers else None
 
     def with_objective(self, objective: Objective) -> SolutionSpace:
         """The same space scored by another objective (the lengths do not change)."""
@@ -43,7 +50,7 @@ class SolutionSpace:
         """A fresh memoised A* evaluation of this space's pairs (``planner``: share the A*
         buffers of another problem on the same costmap)."""
         return PairProblem(self.costmap, self.obstacle, self.mpp, self.starts_rc, self.goals_rc,
-                           objective or self.objective, _planner=planner)
+                           objective or self.objective, self.simplify_cost, _planner=planner)
 
 
 def start_cells(viable_px: np.ndarray) -> np.ndarray:
@@ -69,4 +76,6 @@ def build_space(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, viable_px
         if len(cells) and (cells.min() < 0 or (cells >= np.array(cost.shape)).any()):
             raise InputError(f"solution space: a {name} cell lies outside the {cost.shape} grid")
     gi, _ = nearest_goals(starts, rim) if len(starts) else (np.zeros(0, np.int64), None)
-    return SolutionSpace(cost, obs, float(mpp), starts, rim[gi], rim, objective)
+    finite = cost[np.isfinite(cost)]
+    layered = bool(finite.size and float(finite.max()) > float(finite.min()))
+    return SolutionSpace(cost, obs, float(mpp), starts, rim[gi], rim, objective, layered)

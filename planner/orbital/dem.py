@@ -138,16 +138,30 @@ def load_dem(path: str | Path, expected_shape: tuple[int, int],
     z[missing] = 0.0
     z = _fill_missing(z, missing)
 
+    out = fit_to_grid(z, dem_mpp, (rows, cols), expected_mpp)
+    if out is None:
+        raise _dem_error(p, f"{z.shape[1]} x {z.shape[0]} at {dem_mpp:g} m/px does not cover "
+                            f"the image's {cols} x {rows} at {expected_mpp:g} m/px; give a "
+                            f"co-registered DEM")
+    return out, float(expected_mpp)
+
+
+def fit_to_grid(z: np.ndarray, dem_mpp: float, shape: tuple[int, int],
+                mpp: float) -> np.ndarray | None:
+    """An elevation grid ``z`` at ``dem_mpp`` [m/px] on the image grid ``shape`` at ``mpp``:
+    as is when shape and scale agree (within 1 %), resampled when only the extents agree
+    (bilinear when enlarging, area-averaged when shrinking, so no aliasing); None when the
+    extents differ. Returns float32 C-contiguous."""
+    rows, cols = int(shape[0]), int(shape[1])
     drows, dcols = z.shape
-    if (drows, dcols) == (rows, cols) and _same(dem_mpp, expected_mpp):
-        return np.ascontiguousarray(z, dtype=np.float32), float(expected_mpp)
-    if _same(dcols * dem_mpp, cols * expected_mpp) and _same(drows * dem_mpp, rows * expected_mpp):
+    if (drows, dcols) == (rows, cols) and _same(dem_mpp, mpp):
+        return np.ascontiguousarray(z, dtype=np.float32)
+    if _same(dcols * dem_mpp, cols * mpp) and _same(drows * dem_mpp, rows * mpp):
         shrink = dcols > cols or drows > rows
         interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-        out = cv2.resize(z, (cols, rows), interpolation=interp)
-        return np.ascontiguousarray(out, dtype=np.float32), float(expected_mpp)
-    raise _dem_error(p, f"{dcols} x {drows} at {dem_mpp:g} m/px does not cover the image's "
-                        f"{cols} x {rows} at {expected_mpp:g} m/px; give a co-registered DEM")
+        out = cv2.resize(np.asarray(z, np.float32), (cols, rows), interpolation=interp)
+        return np.ascontiguousarray(out, dtype=np.float32)
+    return None
 
 
 

@@ -15,12 +15,13 @@ import cv2
 import numpy as np
 
 from planner.candidates import Candidates
-from planner.config import MissionConfig, config_from_dict
+from planner.config import GoalConfig, MissionConfig, TerrainConfig, config_from_dict
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from planner.core.illumination import Illumination
 from planner.core.raster import MAX_PIXELS, MPP_RANGE
-from planner.costmap import ObstacleLayer, compose
+from planner.costmap import ObstacleLayer, compose, slope_layer, step_layer
+from planner.goals import GoalSites
 from planner.objective import Objective, make_objective
 from planner.optimize.problem import Evaluation
 from planner.optimize.result import OptimizerResult
@@ -36,8 +37,12 @@ from planner.plan_io.write import (
     PLAN_SCHEMA,
     PLAN_SCHEMA_VERSION,
     RASTERS,
+    READABLE_VERSIONS,
+    TERRAIN_COSTMAP_LAYERS,
 )
 from planner.site import SiteMap
+from planner.terrain import KINDS, Terrain, TerrainLayers, terrain_layers
+from planner.vantage import Vantages, pit_edge
 from planner.waypoints import grid_length_m, polyline_length_m
 
 # ---------------------------------------------------------------------------------------------
@@ -154,11 +159,12 @@ class _Reader:
         if schema != PLAN_SCHEMA:
             raise self.fail("schema", f"expected {PLAN_SCHEMA!r}, got {schema!r}")
         v = self.doc.get("schema_version")
-        if v != PLAN_SCHEMA_VERSION:
+        if v not in READABLE_VERSIONS or isinstance(v, bool):
             hint = ("; version 1 plans carry no rasters to read back: re-run the plan"
                     if v == 1 else "")
-            raise self.fail("schema_version", f"expected {PLAN_SCHEMA_VERSION}, got {v!r}"
-                            f"{hint}")
+            raise self.fail("schema_version", f"expected {PLAN_SCHEMA_VERSION} (or "
+                            f"{', '.join(map(str, READABLE_VERSIONS[:-1]))}), got {v!r}{hint}")
+        self.version = int(v)
         shape = self.get("frame.shape_rows_cols", list)
         if len(shape) != 2:
             raise self.fail("frame.shape_rows_cols", f"expected [rows, cols], got {shape!r}")
@@ -176,9 +182,59 @@ class _Reader:
     def config(self) -> MissionConfig:
         data = self.get("config", dict)
         try:
-            return config_from_dict(data)
+            cfg = config_from_dict(data)
         except InputError as exc:
             raise self.fail("config", str(exc).removeprefix("mission config: ")) from None
+        if self.version == 2:  # made before terrain and vantages: the paper's planner
+            cfg = cfg.replace(terrain=TerrainConfig(source="none"),
+                              goal=GoalConfig(mode="nearest-rim"))
+        return cfg
+
+    def terrain(self, cfg: MissionConfig) -> TerrainLayers | None:
+        """The terrain layers, rebuilt from the elevation file (None: planned without)."""
+        node = self.doc.get("terrain") if self.version >= 3 else None
+        if node is None:
+            return None
+        from planner.orbital.dem import load_dem
+
+        kind = self.get("terrain.kind", str)
+        if kind not in KINDS:
+            raise self.fail("terrain.kind", f"expected one of {KINDS}, got {kind!r}")
+        f = self.file("terrain.file")
+        try:
+            z, _ = load_dem(f, self.frame.shape, self.frame.mpp)
+        except InputError as exc:
+            raise self.fail("terrain.file", str(exc)) from None
+        t = Terrain(z, self.frame, kind, self.get("terrain.source", str),
+                    self.get("terrain.trust", str))
+        layers = terrain_layers(t, cfg)
+        for key in ("slope_limit_deg", "rated_slope_deg", "max_step_m"):
+            if abs(self.number(f"terrain.{key}") - getattr(layers, key)) > 1e-9:
+                raise self.fail(f"terrain.{key}", "disagrees with the config")
+        return layers
+
+    def goals(self, arrays: dict[str, np.ndarray], rim: np.ndarray, pit_mask: np.ndarray,
+              layers: TerrainLayers | None, cfg: MissionConfig) -> GoalSites:
+        mode = cfg.goal.mode
+        edge = pit_edge(pit_mask, layers.wall if layers is not None else None)
+        vantages = None
+        if "vantage_view" in arrays:
+            k = len(self.array(arrays, "vantage_view", (-1,), "f"))
+            cells = self.array(arrays, "vantage_cells_rc", (k, 2), "iu").astype(np.int64)
+            tgt = self.array(arrays, "vantage_targets_rc", (-1, 2), "iu").astype(np.int64)
+            for key, a in (("vantage_cells_rc", cells), ("vantage_targets_rc", tgt)):
+                if len(a) and not self.frame.inside_rc(a).all():
+                    raise self.fail(f"arrays.file[{key}]", "a cell lies off the grid")
+            vantages = Vantages(
+                cells, arrays["vantage_view"].astype(np.float64),
+                self.array(arrays, "vantage_edge_m", (k,), "f").astype(np.float64), tgt,
+                self.array(arrays, "vantage_weights", (len(tgt),), "f").astype(np.float64),
+                cfg.goal.mast_height_m, cfg.goal.min_view)
+            if not np.array_equal(vantages.goals_rc, rim):
+                raise self.fail("rim_goals.px", "are not the vantages that see goal.min_view")
+        notes = [str(n) for n in self.doc.get("notes") or []]
+        note = next((n for n in notes if n.startswith("goal:")), f"goal: {mode}")
+        return GoalSites(rim, mode, edge, vantages, note)
 
     def trace(self) -> list[dict[str, Any]]:
         trace = self.get("optimizer.trace", list)
@@ -232,7 +288,9 @@ class _Reader:
         f = self.frame
         cfg = self.config()
         seed = self.number("seed", 0, 2**63 - 1, integer=True)
-        objective = make_objective(cfg.objective, cfg.requirement_m, cfg.length_margin_m)
+        vantage_mode = self.version >= 3 and self.doc.get("vantages") is not None
+        objective = make_objective(cfg.objective, cfg.requirement_m, cfg.length_margin_m,
+                                   cfg.goal.min_view if vantage_mode else 0.0)
         name = self.get("objective.name", str)
         if name != objective.name:
             raise self.fail("objective.name", f"{name!r} disagrees with the config's "
@@ -251,11 +309,18 @@ class _Reader:
                                 "masks: not this plan's configuration space")
         if not pit_mask.any():
             raise self.fail("rasters.pit_mask.file", "the pit mask is empty")
-        layers = self.get("costmap.layers", list)
-        if layers != COSTMAP_LAYERS:
-            raise self.fail("costmap.layers", f"{layers!r} cannot be rebuilt (only "
-                            f"{COSTMAP_LAYERS!r})")
-        costmap = compose([ObstacleLayer(masks["rover_map"])], f.shape)
+        terrain = self.terrain(cfg)
+        expected = COSTMAP_LAYERS if terrain is None else TERRAIN_COSTMAP_LAYERS
+        layer_names = self.get("costmap.layers", list)
+        if layer_names != expected:
+            raise self.fail("costmap.layers", f"{layer_names!r} cannot be rebuilt (expected "
+                            f"{expected!r})")
+        cost_layers = [ObstacleLayer(masks["rover_map"])]
+        if terrain is not None:
+            cost_layers += [slope_layer(terrain.rover_slope_deg, terrain.slope_limit_deg,
+                                        cfg.terrain.slope_cost),
+                            step_layer(terrain.step_m, terrain.max_step_m, cfg.terrain.step_cost)]
+        costmap = compose(cost_layers, f.shape)
 
         pit = pit_from_mask(pit_mask, f.mpp, self.get("pit.method", str))
         got = np.asarray(self.get("pit.center_px", list), dtype=object)
@@ -281,13 +346,16 @@ class _Reader:
         timings = self.get("timings_s", dict)
         t = {str(k): self.number(f"timings_s.{k}", 0.0, value=v) for k, v in timings.items()}
 
+        goals = self.goals(arrays, rim, pit_mask, terrain, cfg)
         site = SiteMap(f, hz, pit, occupancy,
                        Illumination(cfg.illumination.sun_elevation_deg,
                                     cfg.illumination.sun_azimuth_deg), source)
-        space = build_space(costmap, masks["rover_map"], f.mpp, cands.viable_px, rim, objective)
+        space = build_space(costmap, ~np.isfinite(costmap), f.mpp, cands.viable_px, rim,
+                            objective)
+        notes = [str(n) for n in self.doc.get("notes") or []] if self.version >= 3 else []
         return Plan(f, cfg, seed, objective, best, opt, pit, hz, cands, rim,
                     masks["lander_map"], masks["rover_map"], costmap, t, source, elev, site,
-                    space)
+                    space, terrain, goals, notes)
 
     def hazards(self, arrays: dict[str, np.ndarray], mask: np.ndarray, cfg: MissionConfig,
                 f: GridFrame) -> HazardMap:

@@ -17,9 +17,13 @@ from planner.core.frames import GridFrame
 from planner.plan import Plan
 
 PLAN_SCHEMA = "rover-mission/plan"
-PLAN_SCHEMA_VERSION = 2
+# 3: the terrain the plan was made on (its elevation file, the layers' limits, slope along the
+# route), the goal's mode and view, the vantages, the notes. Version 2 plans still read back.
+PLAN_SCHEMA_VERSION = 3
+READABLE_VERSIONS = (2, 3)
 PLAN_FILE = "plan.json"
 ARRAYS_FILE = "plan_arrays.npz"
+TERRAIN_FILE = "terrain_m.tif"  # float32 GeoTIFF, metres, on the image grid
 # name -> (file, meaning); the rover map keeps its v1 name (the simulator reads it).
 RASTERS = {
     "rover_map": ("rover_map.png", "255 = blocked in the rover configuration space"),
@@ -28,7 +32,10 @@ RASTERS = {
     "pit_mask": ("pit_mask.png", "255 = the target pit"),
 }
 LENGTH_TOLERANCE_M = 1e-6
-COSTMAP_LAYERS = ["obstacles"]  # what load_plan can rebuild the costmap from
+# What load_plan can rebuild the costmap from: the rover map alone, or with the terrain.
+COSTMAP_LAYERS = ["obstacles"]
+TERRAIN_COSTMAP_LAYERS = ["obstacles", "slope", "step"]
+PROFILE_DECIMALS = 2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -58,6 +65,76 @@ def _finite_or_none(v: Any) -> Any:
     return v
 
 
+def _terrain_section(plan: Plan) -> dict[str, Any] | None:
+    """What the plan knows of the terrain: where the elevation came from, the limits it was
+    judged by, and the slope along the route."""
+    layers = plan.terrain
+    if layers is None:
+        return None
+    t, rt, cfg = layers.terrain, plan.route_terrain, plan.config
+    worst_i = int(np.argmax(rt.slope_deg)) if len(rt.slope_deg) else 0
+    worst_rc = _route_point_rc(plan, float(rt.arc_m[worst_i]) if len(rt.arc_m) else 0.0)
+    return {
+        "kind": t.kind, "source": t.source, "trust": t.trust,
+        "layers": ["rover_slope", "step", "lander_slope", "wall"],
+        "rover_baseline_m": cfg.terrain.rover_baseline_m,
+        "lander_footprint_m": cfg.lander.footprint_m,
+        "rated_slope_deg": layers.rated_slope_deg,
+        "slope_limit_deg": layers.slope_limit_deg,
+        "max_step_m": layers.max_step_m,
+        "lander_max_slope_deg": layers.lander_max_slope_deg,
+        "wall_slope_deg": layers.wall_slope_deg,
+        "wall_fraction": float(layers.wall.mean()),
+        "impassable_fraction": float(layers.impassable.mean()),
+        "lz_slope_deg": float(layers.lander_slope_deg[plan.lz_rc]),
+        "goal_slope_deg": float(layers.rover_slope_deg[plan.goal_rc]),
+        "route": {
+            "worst_slope_deg": rt.worst_slope_deg,
+            "worst_at_m": rt.worst_at_m,
+            "worst_at": {"px": [float(worst_rc[1]), float(worst_rc[0])],
+                         "m": [round(float(v), 3) for v in plan.frame.rc_to_xy(worst_rc)]},
+            "m_above_deg": {str(a): round(rt.distance_above_m(a), 3) for a in (10, 15, 20)},
+            "m_above_limit": round(rt.distance_above_m(layers.slope_limit_deg), 3),
+            "max_step_m": float(rt.step_m.max()) if len(rt.step_m) else 0.0,
+            "profile": {"arc_m": np.round(rt.arc_m, PROFILE_DECIMALS).tolist(),
+                        "slope_deg": np.round(rt.slope_deg, PROFILE_DECIMALS).tolist()},
+        },
+    }
+
+
+def _route_point_rc(plan: Plan, arc_m: float) -> np.ndarray:
+    """The (row, col) point ``arc_m`` along the waypoint polyline."""
+    p = np.asarray(plan.best.polyline_rc, float)
+    if len(p) < 2:
+        return p[0]
+    seg = np.hypot(*np.diff(p, axis=0).T) * plan.frame.mpp
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return np.array([np.interp(arc_m, cum, p[:, 0]), np.interp(arc_m, cum, p[:, 1])])
+
+
+def _goal_section(plan: Plan) -> dict[str, Any]:
+    out = {**_pt(plan.frame, plan.best.goal_rc),
+           "mode": plan.goals.mode if plan.goals is not None else "nearest-rim"}
+    v = plan.goals.vantages if plan.goals is not None else None
+    if v is not None:
+        k = np.flatnonzero((v.cells_rc[:, 0] == plan.goal_rc[0])
+                           & (v.cells_rc[:, 1] == plan.goal_rc[1]))
+        out["view"] = float(v.view[k[0]]) if len(k) else None
+        out["edge_m"] = float(v.edge_m[k[0]]) if len(k) else None
+    return out
+
+
+def _vantage_section(plan: Plan) -> dict[str, Any] | None:
+    v = plan.goals.vantages if plan.goals is not None else None
+    if v is None:
+        return None
+    return {"candidates": len(v.cells_rc), "meeting_min_view": int(v.ok.sum()),
+            "min_view": v.min_view, "best_view": float(v.view.max()),
+            "mast_height_m": v.mast_height_m, "pit_surface_samples": len(v.targets_rc),
+            "view": "fraction of the pit's floor and walls (by surface area, on the DTM) in "
+                    "line of sight of the camera"}
+
+
 def plan_document(plan: Plan, with_trace: bool = True) -> dict[str, Any]:
     """plan.json's content for ``plan`` (``Plan.to_dict``), without the file names."""
     f, b, hz = plan.frame, plan.best, plan.hazards
@@ -84,7 +161,10 @@ def plan_document(plan: Plan, with_trace: bool = True) -> dict[str, Any]:
                       "paths_evaluated": plan.optimizer.evaluations,
                       "trace": trace if with_trace else []},
         "lz": {**_pt(f, b.start_rc), "diameter_m": plan.config.lander.diameter_m},
-        "goal": _pt(f, b.goal_rc),
+        "goal": _goal_section(plan),
+        "vantages": _vantage_section(plan),
+        "terrain": _terrain_section(plan),
+        "notes": list(plan.notes),
         "route": {"start_index": b.start_index, "expanded": b.expanded},
         "pit": {"center_px": [float(v) for v in plan.pit.center_px],
                 "center_m": [round(float(v), 3) for v in pit_m],
@@ -97,7 +177,8 @@ def plan_document(plan: Plan, with_trace: bool = True) -> dict[str, Any]:
                       "straight": float(np.hypot(*np.subtract(b.start_rc, b.goal_rc)) * f.mpp)},
         "waypoints": _line(f, b.polyline_rc),
         "grid_path": _line(f, b.path_rc),
-        "costmap": {"layers": COSTMAP_LAYERS},
+        "costmap": {"layers": TERRAIN_COSTMAP_LAYERS if plan.terrain is not None
+                    else COSTMAP_LAYERS},
         "candidates": {"total": len(plan.candidates.viable),
                        "inside_image": int(plan.candidates.inside.sum()),
                        "viable": int(plan.candidates.viable.sum())},
@@ -119,6 +200,21 @@ def _write_png(path: Path, mask: np.ndarray) -> Path:
     return path
 
 
+def _write_terrain(path: Path, plan: Plan) -> Path:
+    """The elevation the plan was made on, a float32 GeoTIFF with its pixel scale (what
+    ``planner.orbital.dem.load_dem`` reads back)."""
+    import tifffile
+
+    from planner.core.raster import GEOTIFF_PIXEL_SCALE_TAG
+
+    mpp = plan.frame.mpp
+    tags = [(GEOTIFF_PIXEL_SCALE_TAG, "d", 3, (mpp, mpp, 0.0), True)]
+    with atomic_path(path) as tmp:
+        tifffile.imwrite(tmp, plan.terrain.terrain.elevation_m, photometric="minisblack",
+                         extratags=tags)
+    return path
+
+
 def _arrays(plan: Plan) -> dict[str, np.ndarray]:
     c, hz = plan.candidates, plan.hazards
     out = {"candidates_px": np.asarray(c.px, np.float64), "candidates_viable": c.viable,
@@ -129,6 +225,12 @@ def _arrays(plan: Plan) -> dict[str, np.ndarray]:
         out[f"hazard_{key}"] = np.array([getattr(r, key) for r in hz.regions], dtype=str)
     for key in ("has_dark", "has_bright"):
         out[f"hazard_{key}"] = np.array([getattr(r, key) for r in hz.regions], dtype=bool)
+    v = plan.goals.vantages if plan.goals is not None else None
+    if v is not None:
+        out.update({"vantage_cells_rc": v.cells_rc.astype(np.int32), "vantage_view": v.view,
+                     "vantage_edge_m": v.edge_m,
+                     "vantage_targets_rc": v.targets_rc.astype(np.int32),
+                     "vantage_weights": v.weights})
     paths = plan.optimizer.trace_paths or []
     if paths:
         cells = [np.asarray(p, np.int64).reshape(-1, 2) for p in paths if p is not None]
@@ -157,6 +259,8 @@ def save_plan(plan: Plan, folder: str | Path, provenance: dict | None = None, *,
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **_arrays(plan))
     paths["arrays"] = out / ARRAYS_FILE
+    if plan.terrain is not None:
+        paths["terrain"] = _write_terrain(out / TERRAIN_FILE, plan)
     if overlay:
         from planner.overlay import draw_plan, write_png
 
@@ -169,6 +273,8 @@ def save_plan(plan: Plan, folder: str | Path, provenance: dict | None = None, *,
     doc["rover_map"] = doc["rasters"]["rover_map"]  # where the simulator looks for it
     doc["arrays"] = {"file": ARRAYS_FILE,
                      "holds": "LZ candidates and viable flags, hazard region kinds, optimiser "
-                              "paths per iteration"}
+                              "paths per iteration, scored vantages"}
+    if plan.terrain is not None:
+        doc["terrain"]["file"] = TERRAIN_FILE
     paths["plan"] = atomic_write_json(out / PLAN_FILE, doc)
     return paths

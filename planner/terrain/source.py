@@ -1,0 +1,97 @@
+"""Where the planner's elevation comes from (``Terrain``): an orbital DTM the user gives
+(``--dem FILE``, read by ``planner.orbital.dem.load_dem``; the built-in scene writes one made
+like an LROC NAC stereo DTM), or, without one, photoclinometry on the image itself, which the
+plan then says it used and how far to trust it.
+
+Trust (measured by ``bench/bench_terrain.py`` against the truth of the built-in default scene,
+slope over a 3 m footprint on the 1 m grid, sun el 30 az 125):
+- the scene's orbital DTM (2 m posts, 6 m effective resolution, 0.25 m noise): slope error
+  ``DTM_SLOPE_RMS_DEG`` RMS; it under-reads the walls of craters smaller than ~20 m;
+- photoclinometry: slope error ``PC_SLOPE_RMS_DEG`` RMS; slopes across the sun are not observed
+  at all and albedo reads as slope (``planner.orbital.photoclinometry``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planner.core.errors import InputError
+from planner.core.frames import GridFrame
+from planner.core.illumination import Illumination
+from planner.orbital.dem import fit_to_grid, load_dem
+
+KINDS = ("dem", "photoclinometry")
+# Measured slope errors (see the module doc); quoted in every plan made on such terrain.
+DTM_SLOPE_RMS_DEG = 3.7
+PC_SLOPE_RMS_DEG = 6.0
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """An elevation estimate on the planner's image grid: ``elevation_m`` float32 of
+    ``frame.shape``; ``kind`` one of ``KINDS``; ``source`` what it is (a file, a product, the
+    sun the image was shaded by); ``trust`` one line on how far its slopes can be trusted."""
+
+    elevation_m: np.ndarray
+    frame: GridFrame
+    kind: str
+    source: str
+    trust: str
+
+    def __post_init__(self) -> None:
+        z = np.asarray(self.elevation_m, dtype=np.float32)
+        if z.shape != self.frame.shape:
+            raise InputError(f"terrain: elevation of shape {z.shape} is not on the image grid "
+                             f"{self.frame.shape}")
+        if not np.isfinite(z).all():
+            raise InputError("terrain: elevation holds non-finite values")
+        if self.kind not in KINDS:
+            raise InputError(f"terrain kind must be one of {KINDS}, got {self.kind!r}")
+        object.__setattr__(self, "elevation_m", np.ascontiguousarray(z))
+
+    def describe(self) -> str:
+        return f"{self.source}; {self.trust}"
+
+
+def terrain_from_dem(elevation_m: np.ndarray, dem_mpp: float, frame: GridFrame,
+                     source: str = "dem") -> Terrain:
+    """A co-registered elevation grid (``dem_mpp`` m posts, the image's extent) as the
+    planner's terrain on ``frame`` (resampled when the posts differ from the pixels)."""
+    z = np.asarray(elevation_m, dtype=np.float32)
+    if z.ndim != 2 or not (math.isfinite(dem_mpp) and dem_mpp > 0):
+        raise InputError(f"terrain {source}: expected a 2-D elevation grid with a pixel scale "
+                         f"> 0, got shape {z.shape} at {dem_mpp} m")
+    on = fit_to_grid(z, dem_mpp, frame.shape, frame.mpp)
+    if on is None:
+        raise InputError(f"terrain {source}: {z.shape[1]} x {z.shape[0]} at {dem_mpp:g} m does "
+                         f"not cover the image's {frame.cols} x {frame.rows} at {frame.mpp:g} m")
+    return Terrain(on, frame, "dem", source,
+                   f"a stereo DTM like the built-in one reads slopes to ~{DTM_SLOPE_RMS_DEG:g} "
+                   f"deg RMS at the rover's scale")
+
+
+def load_terrain(path: str | Path, frame: GridFrame) -> Terrain:
+    """The planner's terrain from a co-registered GeoTIFF DTM (``--dem FILE``)."""
+    z, _ = load_dem(path, frame.shape, frame.mpp)
+    return terrain_from_dem(z, frame.mpp, frame, f"dem: {path}")
+
+
+def terrain_from_image(image: np.ndarray, frame: GridFrame,
+                       illumination: Illumination) -> Terrain:
+    """Photoclinometry on the image itself (no DTM given): needs the sun's elevation and
+    azimuth. Raises ``InputError`` when either is unknown."""
+    from planner.orbital.photoclinometry import photoclinometry
+
+    e, a = illumination.sun_elevation_deg, illumination.sun_azimuth_deg
+    if e is None or a is None:
+        raise InputError("terrain: photoclinometry needs the sun elevation and azimuth of the "
+                         "image; give them ([illumination]) or a DTM (--dem)")
+    z = photoclinometry(image, frame.mpp, e, a)
+    return Terrain(z, frame, "photoclinometry",
+                   f"photoclinometry from the image (sun el {e:g} deg, az {a:g} deg)",
+                   f"slopes only to ~{PC_SLOPE_RMS_DEG:g} deg RMS on the built-in scene, none "
+                   f"across the sun; give a DTM (--dem) to plan on measured terrain")
