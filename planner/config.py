@@ -19,7 +19,7 @@ Defaults are the paper's values. A TOML file overrides any of them::
     source = "auto"              # auto | none
     [goal]
     mode = "vantage"             # vantage | nearest-rim (the paper's)
-    min_view = 0.1
+    min_view = 0.25
     [sa]
     iterations = 100
     [hazards]                    # planner.orbital.hazards.HazardParams, but the sun
@@ -103,9 +103,12 @@ class TerrainConfig:
     narrower than its resolution (``bench/bench_terrain.py`` measures by how much). Cost per
     metre grows as ``slope_cost * (slope / limit)^2`` up to the limit, and ``step_cost * step /
     max_step``; ground steeper than ``wall_slope_deg`` is a hazard (a wall) for the lander and
-    the rover alike, even where the image detector missed it."""
+    the rover alike, even where the image detector missed it. ``refine_m``: with the sun
+    known, a DTM is refined by photoclinometry below this scale (``planner.terrain.
+    refine_with_shading``; 0: use the DTM as it is)."""
 
     source: str = "auto"
+    refine_m: float = 4.0
     rover_baseline_m: float = 3.0
     slope_margin_deg: float = 6.0
     slope_cost: float = 2.0
@@ -126,7 +129,7 @@ class GoalConfig:
     search_m: float = 15.0
     spacing_m: float = 3.0
     mast_height_m: float = 1.0
-    min_view: float = 0.1
+    min_view: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -212,6 +215,8 @@ def validate(cfg: MissionConfig) -> None:
          f"{', '.join(TERRAIN_SOURCES)}, got {t.source!r}")
     need(t.rover_baseline_m > 0, f"terrain.rover_baseline_m must be > 0, got "
          f"{t.rover_baseline_m}")
+    need(t.refine_m >= 0, f"terrain.refine_m must be >= 0 (0: no refinement), got "
+         f"{t.refine_m}")
     need(0 <= t.slope_margin_deg < r.max_slope_deg,
          f"terrain.slope_margin_deg must be in [0, rover.max_slope_deg), got "
          f"{t.slope_margin_deg}")

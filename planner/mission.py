@@ -32,7 +32,13 @@ from planner.optimize.space import SolutionSpace, build_space
 from planner.plan import Plan
 from planner.plan_io import PLAN_SCHEMA_VERSION
 from planner.site import Log, SiteMap, detect_site, site_from_masks, stage
-from planner.terrain import Terrain, TerrainLayers, terrain_from_image, terrain_layers
+from planner.terrain import (
+    Terrain,
+    TerrainLayers,
+    refine_with_shading,
+    terrain_from_image,
+    terrain_layers,
+)
 
 __all__ = ["PLAN_SCHEMA_VERSION", "Plan", "PlanningSpace", "SiteMap", "Terrain", "detect_site",
            "plan_mission", "plan_on_map", "planning_space", "rim_goal_cells", "site_from_masks"]
@@ -153,18 +159,30 @@ def plan_on_map(site: SiteMap, config: MissionConfig | None = None, seed: int = 
                 list(ps.notes))
 
 
-def image_terrain(image: np.ndarray, site: SiteMap, log: Log | None = None) -> Terrain | None:
-    """Photoclinometry from the image when its sun is known (the elevation given, the azimuth
-    given or estimated by hazard detection); None otherwise."""
+def _image_sun(site: SiteMap) -> Illumination | None:
+    """The image's sun: the elevation given, the azimuth given or estimated by hazard
+    detection; None when either is unknown."""
     e = site.illumination.sun_elevation_deg
     a = site.illumination.sun_azimuth_deg
     if a is None:
         a = site.hazards.sun_azimuth_deg
-    if e is None or a is None:
-        return None
+    return None if e is None or a is None else Illumination(e, a)
+
+
+def image_terrain(image: np.ndarray, site: SiteMap, terrain: Terrain | None,
+                  config: MissionConfig, log: Log | None = None) -> Terrain | None:
+    """The terrain ``plan_mission`` plans on: a given DTM refined by photoclinometry from the
+    image (``terrain.refine_m`` > 0 and the sun known), the DTM as is, or without one
+    photoclinometry alone (the sun known); None when there is nothing to plan on."""
+    sun = _image_sun(site)
+    if sun is None or (terrain is not None and config.terrain.refine_m <= 0):
+        return terrain
     t: dict[str, float] = {}
     with stage(t, "photoclinometry", log):
-        terrain = terrain_from_image(image, site.frame, Illumination(e, a))
+        if terrain is None:
+            terrain = terrain_from_image(image, site.frame, sun)
+        elif terrain.kind == "dem":
+            terrain = refine_with_shading(terrain, image, sun, config.terrain.refine_m)
     site.timings_s.update(t)
     return terrain
 
@@ -177,9 +195,10 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
     """Plan a landing zone, rover route and rim goal from an orbital image:
     ``plan_on_map(detect_site(image, mpp, mission.illumination, mission.hazards), mission,
     terrain=terrain)``. ``terrain`` is a co-registered orbital DTM on the image grid
-    (``planner.terrain.load_terrain`` for ``--dem FILE``); without one (and with
-    ``terrain.source = "auto"``) the plan is made on photoclinometry from the image when its
-    sun is known, and the plan's notes say so.
+    (``planner.terrain.load_terrain`` for ``--dem FILE``). With ``terrain.source = "auto"`` and
+    the image's sun known, a DTM is refined by photoclinometry from the image below
+    ``terrain.refine_m``, and without a DTM the plan is made on photoclinometry alone; the
+    plan's notes say which.
 
     ``image`` is 2-D uint8/uint16 (row 0 north), ``mpp`` metres per pixel, ``pit_center_px`` an
     optional ``(col, row)`` hint. ``sun_elevation_deg``, when given, overrides the
@@ -194,6 +213,6 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
         illumination = Illumination(sun_elevation_deg, illumination.sun_azimuth_deg)
     site = detect_site(image, mpp, illumination, cfg.hazards, pit_center_px=pit_center_px,
                        log=log, source=source)
-    if terrain is None and cfg.terrain.source == "auto":
-        terrain = image_terrain(image, site, log)
+    if cfg.terrain.source == "auto":
+        terrain = image_terrain(image, site, terrain, cfg, log)
     return plan_on_map(site, cfg, seed, terrain=terrain, progress=progress, log=log)

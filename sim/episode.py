@@ -74,6 +74,7 @@ from sim.report import (
     corridor_covers_track,
     extra_section,
     mission_passed,
+    tilt_section,
     verdict_reason,
 )
 from sim.sim_config import SimConfig
@@ -279,6 +280,8 @@ class Mission:
         self._scan_turn_rad = (math.radians(cfg.scan_every_deg) if cfg.scan_every_deg > 0
                                else math.inf)
         self._tip_rad = math.radians(cfg.tip_deg)
+        self._unsafe = (math.radians(self.inputs.rated_slope_deg),
+                        math.radians(cfg.tilt_margin_deg))
         if cfg.sensing and cfg.panorama_scans > 0:
             # Deployment panorama: before its first move the rover pans its hazard camera all
             # the way round (as rovers image their surroundings after egress), so a rock beside
@@ -308,6 +311,9 @@ class Mission:
             if v is not None:
                 return v
         v = stop_rules.tipped_over(tilt, self._tip_rad, xy, t)
+        if v is not None:
+            return v
+        v = stop_rules.unsafe_tilt(tilt, *self._unsafe, xy, t)
         if v is not None:
             return v
         ax, ay, at = self._anchor
@@ -395,6 +401,8 @@ class Mission:
                 len(self.routes), per.cells_blocked_by_detection, per.points_ingested,
                 per.goal_moves, per.goal_retargets, goal, self.route0[-1], len(per.goal_sites_rc),
                 (p.x, p.y), self.time_limit_s),
+            tilt=tilt_section(self.steps, led.collisions, self.inputs.rated_slope_deg,
+                              cfg.tilt_margin_deg, self.terrain, 2.0 * g["half_length_m"]),
         )
         return MissionResult(report, self.steps, self.rays, self.routes, self.rocks,
                              self.rock_hidden, self.rock_placed, self.rock_on_route, self.terrain)

@@ -40,6 +40,7 @@ class MissionInputs:
     planned_length_m: float | None = None
     terrain_source: str = SCENE_TERRAIN
     rim_goals_m: np.ndarray | None = None
+    rated_slope_deg: float = 20.0  # the rover's rated slope (the plan's rover.max_slope_deg)
 
     def __post_init__(self) -> None:
         shape = tuple(self.frame.shape)
@@ -74,7 +75,8 @@ def inputs_from_plan(plan: Any, scene: Any) -> MissionInputs:
                          waypoints_m=plan.waypoints_m, requirement_m=plan.config.requirement_m,
                          margin_m=plan.config.rover.margin_m,
                          planned_length_m=float(plan.length_m),
-                         rim_goals_m=_rim_goals_of_plan(plan))
+                         rim_goals_m=_rim_goals_of_plan(plan),
+                         rated_slope_deg=float(plan.config.rover.max_slope_deg))
 
 
 def _rim_goals_of_plan(plan: Any) -> np.ndarray | None:
@@ -104,7 +106,8 @@ def inputs_from_terrain(doc: dict[str, Any], rover_map: np.ndarray, elevation_m:
                          rocks=empty, rover_obstacle=np.asarray(rover_map) > 127,
                          waypoints_m=base["wp"], requirement_m=base["req"],
                          margin_m=base["margin"], planned_length_m=base["length"],
-                         terrain_source=terrain_source, rim_goals_m=_rim_goals_of_doc(doc))
+                         terrain_source=terrain_source, rim_goals_m=_rim_goals_of_doc(doc),
+                         rated_slope_deg=base["rated"])
 
 
 def _plan_doc_fields(doc: dict[str, Any]) -> dict[str, Any]:
@@ -114,7 +117,9 @@ def _plan_doc_fields(doc: dict[str, Any]) -> dict[str, Any]:
                 "wp": np.asarray(doc["waypoints"]["m"], dtype=np.float64),
                 "req": float(doc["config"]["requirement_m"]),
                 "margin": float(doc["config"]["rover"]["margin_m"]),
-                "length": float(doc["lengths_m"]["polyline"])}
+                "length": float(doc["lengths_m"]["polyline"]),
+                # plans before schema 3 name no rated slope: the planner's default
+                "rated": float(doc["config"]["rover"].get("max_slope_deg", 20.0))}
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"plan.json: missing or bad field ({exc}); expected a file written by "
                          f"'rover-mission plan'") from None
@@ -129,7 +134,7 @@ def inputs_from_plan_doc(doc: dict[str, Any], rover_map: np.ndarray, scene: Any
                          rocks=scene_rocks(scene), rover_obstacle=np.asarray(rover_map) > 127,
                          waypoints_m=base["wp"], requirement_m=base["req"],
                          margin_m=base["margin"], planned_length_m=base["length"],
-                         rim_goals_m=_rim_goals_of_doc(doc))
+                         rim_goals_m=_rim_goals_of_doc(doc), rated_slope_deg=base["rated"])
 
 
 def _check_same_grid(a: GridFrame, b: GridFrame) -> None:

@@ -5,7 +5,10 @@ the plan was made and how the rover drove it:
 
 - ``/orbit/**`` (2-D, static): the orbital image; detected hazards and, as a separate layer,
   the truth hazards; the pit outline and its rim goals; LZ candidates (viable / rejected); the
-  lander and rover configuration spaces; the final LZ disc, route and goal.
+  lander and rover configuration spaces; the final LZ disc, route and goal; with terrain, the
+  slope layer (``/orbit/terrain/slope``: bins up to the plan's limit, beyond it, walls), the
+  viewshed of the goal's camera over the pit (``/orbit/terrain/viewshed``), the vantages by
+  view and the route coloured by the slope under it.
 - timeline ``iteration`` (SA only): each iteration's candidate start, goal and grid path on the
   map (``/orbit/sa/**``, green accepted, red rejected) and the energies as time series
   (``/optimize/**``: candidate, current, best - the paper's Figs. 5 and 6).
@@ -37,6 +40,7 @@ from planner.core.atomic import atomic_path
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from planner.core.raster import to_uint8
+from sim import replay_terrain as rt_
 from sim.replay_data import (
     ReplanEvent,
     ReplayOptions,
@@ -82,6 +86,7 @@ _ANNOTATIONS = [
     (CLS_TRUTH, "truth hazard", (255, 170, 0, 140)),
     (CLS_LANDER, "lander C-space obstacle", (190, 90, 255, 45)),
     (CLS_ROVER, "rover C-space obstacle", (60, 140, 255, 70)),
+    *rt_.ANNOTATIONS,  # the terrain layers' classes
 ]
 GREEN, RED, YELLOW, CYAN, BLUE, WHITE = ((40, 220, 60), (235, 50, 50), (255, 220, 0),
                                          (0, 220, 255), (90, 150, 255), (240, 240, 240))
@@ -146,7 +151,36 @@ def log_orbit_map(rec: rr.RecordingStream, plan: Plan, image: np.ndarray,
     rec.log("/orbit/candidates/rejected", rr.Points2D(map_xy(c.px[~c.viable]),
                                                       colors=[REJECTED], radii=[-0.6]),
             static=True)
+    log_terrain(rec, plan)
     log_final_plan(rec, plan)
+
+
+def log_terrain(rec: rr.RecordingStream, plan: Plan) -> None:
+    """The terrain layers (``/orbit/terrain/**``, arrays from ``sim.replay_terrain``): the
+    slope layer, the viewshed of the goal's camera over the pit, the vantages coloured by
+    their view, the route coloured by the slope under it. Nothing without terrain."""
+    layers = plan.terrain
+    if layers is None:
+        return
+    rec.log("/orbit/terrain/slope", rr.SegmentationImage(
+        rt_.slope_classes(layers.rover_slope_deg, layers.slope_limit_deg, layers.wall),
+        draw_order=2.5), static=True)
+    seen = rt_.goal_viewshed(plan)
+    if seen is not None:
+        v = plan.goals.vantages
+        rec.log("/orbit/terrain/viewshed", rr.SegmentationImage(seen, draw_order=4.5),
+                static=True)
+        rec.log("/orbit/pit/vantages", rr.Points2D(
+            rc_xy(v.cells_rc), colors=rt_.vantage_colours(v.view, v.ok, CYAN, GREY),
+            radii=[-1.2], labels=[f"view {x:.2f}" for x in v.view]), static=True)
+    route = rt_.route_slope_strips(plan)
+    if route is not None:
+        strips, rgb, worst = route
+        rec.log("/orbit/plan/route_slope", rr.LineStrips2D(strips, colors=rgb, radii=[-2.0]),
+                static=True)
+        rec.log("/orbit/plan/worst_slope", rr.Points2D(
+            worst, radii=[-6.0], colors=[MAGENTA],
+            labels=[f"worst slope {plan.route_terrain.worst_slope_deg:.1f} deg"]), static=True)
 
 
 def log_final_plan(rec: rr.RecordingStream, plan: Plan) -> None:

@@ -3,9 +3,11 @@ columns, for columnar logging), the replans, the first detection of each obstacl
 at a reduced rate, the routes, and the ``SimReport`` written as ``report.json`` with its
 sections (hidden-rock accounting, arena, extra).
 
-Verdicts: ``goal_reached``, ``stuck``, ``tipped_over``, ``collision``, ``time_limit``,
-``interrupted`` (the stop rules: ``sim.stop_rules``). A run passes when the goal is reached,
-the odometer reaches the requirement, and no rock was touched (``mission_passed``).
+Verdicts: ``goal_reached``, ``stuck``, ``tipped_over``, ``unsafe_tilt``, ``collision``,
+``time_limit``, ``interrupted`` (the stop rules: ``sim.stop_rules``). ``tilt_section``: how
+long the rover tilted past 10, 15 and 20 deg, and where its worst tilt was and on what. A run
+passes when the goal is reached, the odometer reaches the requirement, and no rock was touched
+(``mission_passed``).
 
 Units: m, s, rad in arrays; degrees only where the name says ``_deg``.
 """
@@ -25,7 +27,10 @@ from sim.arena import Rocks, TerrainPatch, corridor_mask
 
 REPORT_SCHEMA = "rover-mission/sim-report"
 REPORT_SCHEMA_VERSION = 1
-VERDICTS = ("goal_reached", "stuck", "tipped_over", "collision", "time_limit", "interrupted")
+VERDICTS = ("goal_reached", "stuck", "tipped_over", "unsafe_tilt", "collision", "time_limit",
+            "interrupted")
+# Tilts the report counts the time above [deg].
+TILT_THRESHOLDS_DEG = (10.0, 15.0, 20.0)
 # Report positions and sizes to the centimetre.
 DECIMALS = 2
 # A hidden on-route rock counts as left behind once the rover ended this much closer to the
@@ -196,6 +201,7 @@ class SimReport:
     arena: dict[str, Any]
     seed: int
     extra: dict[str, Any] = field(default_factory=dict)
+    tilt: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -363,6 +369,61 @@ def arena_section(crop_px: tuple[int, int, int, int], terrain: TerrainPatch, roc
         "sensing": sensing,
         "setup_wall_s": round(setup_wall_s, 3),
     }
+
+
+def tilt_section(steps: StepLog, collisions: list[Collision], rated_slope_deg: float,
+                 margin_deg: float, terrain: TerrainPatch | None = None,
+                 footprint_m: float = 1.0) -> dict[str, Any]:
+    """``report.tilt``: the body tilt's distribution over the drive (median, p99, max; seconds
+    above each of ``TILT_THRESHOLDS_DEG`` and the rated slope), and where and when the worst
+    tilt was, and on what: ``rock contact`` when the rover touched a rock then (any touch ends
+    the run, so only at its very end), else ``terrain``, with the slope of the truth terrain
+    there over the rover's ``footprint_m`` (from the arena's heightfield ``terrain``)."""
+    t, tilt = steps.t_s, np.degrees(steps.tilt_rad)
+    out: dict[str, Any] = {"rated_slope_deg": rated_slope_deg, "margin_deg": margin_deg,
+                           "unsafe_above_deg": rated_slope_deg + margin_deg}
+    if len(t) == 0:
+        return out
+    dt = np.diff(t, append=t[-1])  # each sample holds until the next
+    above = {f"{a:g}": round(float(dt[tilt > a].sum()), DECIMALS) for a in TILT_THRESHOLDS_DEG}
+    k = int(np.argmax(tilt))
+    x, y, tk = float(steps.x_m[k]), float(steps.y_m[k]), float(t[k])
+    on_rock = any(abs(c.t_s - tk) <= 2.0 * float(np.median(dt[:-1]) if len(dt) > 1 else 0.0)
+                  for c in collisions)
+    worst = {"tilt_deg": round(float(tilt[k]), DECIMALS), "t_s": round(tk, DECIMALS),
+             "xy_m": [round(x, DECIMALS), round(y, DECIMALS)],
+             "odometer_m": round(float(steps.odometer_m[k]), DECIMALS),
+             "on": "rock contact" if on_rock else "terrain"}
+    if terrain is not None:
+        worst["terrain_slope_deg"] = round(terrain_slope_deg(terrain, x, y, footprint_m),
+                                           DECIMALS)
+    out.update({"median_deg": round(float(np.median(tilt)), DECIMALS),
+                "p99_deg": round(float(np.percentile(tilt, 99)), DECIMALS),
+                "max_deg": round(float(tilt[k]), DECIMALS),
+                "seconds_above_deg": above,
+                "seconds_above_rated": round(float(dt[tilt > rated_slope_deg].sum()), DECIMALS),
+                "worst": worst})
+    return out
+
+
+def terrain_slope_deg(terrain: TerrainPatch, x_m: float, y_m: float,
+                      footprint_m: float) -> float:
+    """Slope [deg] of the least-squares plane of the heightfield over a ``footprint_m`` square
+    centred on site ``(x, y)`` (the nearest cells, at least 3 x 3)."""
+    z = terrain.elevation_m
+    mpp = terrain.mpp
+    col_f, row_f = terrain.xy_to_colrow(x_m, y_m)
+    col, row = round(float(col_f)), round(float(row_f))
+    h = max(1, round(footprint_m / mpp / 2.0))
+    r0, r1 = max(row - h, 0), min(row + h + 1, z.shape[0])
+    c0, c1 = max(col - h, 0), min(col + h + 1, z.shape[1])
+    if r1 - r0 < 2 or c1 - c0 < 2:
+        return float("nan")
+    patch = np.asarray(z[r0:r1, c0:c1], dtype=np.float64)
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    a = np.column_stack([np.ones(patch.size), cc.ravel() * mpp, -rr.ravel() * mpp])
+    coef, *_ = np.linalg.lstsq(a, patch.ravel(), rcond=None)
+    return float(np.degrees(np.arctan(np.hypot(coef[1], coef[2]))))
 
 
 def extra_section(routes: int, cells_blocked: int, obstacle_points: int, goal_moves: int,

@@ -3,7 +3,8 @@ times, distances, contacts), each returning a ``Verdict`` when it ends the episo
 (in the manner of Nav2's regulated pure pursuit heuristics: one concern per function).
 
 The episode (``sim.episode.Mission.should_terminate``) applies them at the control rate in the
-order: ``collision``, ``goal_reached``, ``tipped_over``, ``stuck``, ``time_limit``; ``no_route``
+order: ``collision``, ``goal_reached``, ``tipped_over``, ``unsafe_tilt``, ``stuck``,
+``time_limit``; ``no_route``
 after a failed replan, ``interrupted`` when a stop is requested. Whether the run *passes* is a
 separate rule on the whole run (``sim.report.mission_passed``).
 
@@ -87,6 +88,19 @@ def tipped_over(tilt_rad: float, limit_rad: float, xy_m: tuple[float, float],
     return Verdict("tipped_over",
                    f"tilt {math.degrees(tilt_rad):.0f} deg at ({xy_m[0]:.1f}, {xy_m[1]:.1f}) m",
                    xy_m, t_s)
+
+
+def unsafe_tilt(tilt_rad: float, rated_rad: float, margin_rad: float,
+                xy_m: tuple[float, float], t_s: float) -> Verdict | None:
+    """Body tilt more than ``margin_rad`` over the rover's rated slope ``rated_rad``: the rover
+    is on ground it is not rated for (short of tipping over, which ``tipped_over`` judges)."""
+    if not tilt_rad > rated_rad + margin_rad:
+        return None
+    return Verdict("unsafe_tilt",
+                   f"tilt {math.degrees(tilt_rad):.1f} deg, over the rated "
+                   f"{math.degrees(rated_rad):g} deg by more than the "
+                   f"{math.degrees(margin_rad):g} deg margin, at ({xy_m[0]:.1f}, "
+                   f"{xy_m[1]:.1f}) m, t = {t_s:.1f} s", xy_m, t_s)
 
 
 def stuck(moved_m: float, still_s: float, move_m: float, stuck_s: float,

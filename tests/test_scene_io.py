@@ -27,7 +27,8 @@ def saved(tmp_path_factory):
 def test_folder_has_every_file(saved):
     _, _, out, paths = saved
     want = {"image.png", "image.tif", "elevation.tif", "albedo.tif", "hazard_mask.png",
-            "truth.json", "rocks.csv", "craters.csv", "params.json", "preview.png"}
+            "truth.json", "rocks.csv", "craters.csv", "params.json", "preview.png", "dtm.tif",
+            "dtm.json"}
     assert set(paths) == want
     assert {p.name for p in out.iterdir()} == want  # no temp files left behind
     prev = cv2.imread(str(out / "preview.png"), cv2.IMREAD_UNCHANGED)

@@ -5,6 +5,7 @@ corridor check."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from sim.arena import Rocks
 from sim.report import (
@@ -83,3 +84,32 @@ def test_step_log_grows_and_keeps_its_columns():
     cols = log.arrays()
     assert np.array_equal(cols["t_s"], np.arange(40.0))
     assert np.array_equal(log.cross_track_m, np.arange(40.0) + 11)
+
+
+def test_tilt_section_times_above_thresholds_and_the_worst_tilt():
+    import math
+
+    from sim.arena import TerrainPatch
+    from sim.report import Collision, tilt_section
+
+    steps = StepLog(16)
+    # 20 Hz: 1 s at 5 deg, 1 s at 12, 0.5 s at 18, 0.5 s at 22 deg (the worst at t = 3.0 s).
+    tilts = [5.0] * 20 + [12.0] * 20 + [18.0] * 10 + [22.0] * 10
+    for i, a in enumerate(tilts):
+        x = 0.1 * i
+        steps.append(0.05 * i, x, 0.0, 0.0, 0.0, 0.5, math.radians(a), x, 10.0 - x, 0.5, 0.0, 0.0)
+    # A 10 deg plane rising east under the track.
+    cols = np.arange(40)
+    z = np.tile(np.tan(np.radians(10.0)) * cols * 0.5, (20, 1)).astype(np.float32)
+    terrain = TerrainPatch(z, 0.5, (9.75, 0.0))
+    sec = tilt_section(steps, [], 20.0, 5.0, terrain, 1.0)
+    assert sec["unsafe_above_deg"] == 25.0 and sec["max_deg"] == 22.0
+    above = sec["seconds_above_deg"]
+    assert above["10"] == pytest.approx(2.0, abs=0.06)
+    assert above["15"] == pytest.approx(1.0, abs=0.06)
+    assert above["20"] == pytest.approx(0.5, abs=0.06) == sec["seconds_above_rated"]
+    w = sec["worst"]
+    assert w["on"] == "terrain" and w["t_s"] == pytest.approx(2.5)
+    assert w["terrain_slope_deg"] == pytest.approx(10.0, abs=0.01)
+    hit = Collision(2.55, 0, 5.0, 0.0, 1.0, 0.5, True, False, [5.0, 0.0])
+    assert tilt_section(steps, [hit], 20.0, 5.0)["worst"]["on"] == "rock contact"

@@ -80,7 +80,22 @@ def test_every_verdict_is_a_known_one():
     c = [Collision(0.0, 0, 0.0, 0.0, 1.0, 0.5, False, False, [0.0, 0.0])]
     made = [sr.collision(c, 0.0), sr.goal_reached((10.0, 0.0), 0.0, GOAL, 1.0, GOAL),
             sr.tipped_over(1.0, 0.5, (0.0, 0.0), 0.0),
+            sr.unsafe_tilt(0.5, 0.3, 0.1, (0.0, 0.0), 0.0),
             sr.stuck(0.0, 40.0, 1.0, 30.0, (0.0, 0.0), 0.0),
             sr.time_limit(2.0, 1.0, 3.0, (0.0, 0.0), 0.0),
             sr.no_route(False, 1, (0.0, 0.0), 0.0), sr.interrupted("x", (0.0, 0.0), 0.0)]
     assert {v.name for v in made} == set(VERDICTS)
+
+
+def test_unsafe_tilt_over_the_rated_slope_by_more_than_the_margin():
+    rated, margin = math.radians(20.0), math.radians(5.0)
+    assert sr.unsafe_tilt(math.radians(24.9), rated, margin, (1.0, 2.0), 3.0) is None
+    assert sr.unsafe_tilt(math.radians(25.0), rated, margin, (1.0, 2.0), 3.0) is None
+    v = sr.unsafe_tilt(math.radians(25.3), rated, margin, (1.0, 2.0), 3.0)
+    assert v is not None and v.name == "unsafe_tilt" and v.name in VERDICTS
+    assert v.where_xy_m == (1.0, 2.0) and v.t_s == 3.0
+    assert "tilt 25.3 deg" in v.reason and "rated 20 deg" in v.reason
+    assert "(1.0, 2.0) m, t = 3.0 s" in v.reason
+    # Apart from the tip-over: a 50 deg tilt is both, and the episode checks tipped_over first.
+    assert sr.tipped_over(math.radians(50.0), math.radians(45.0), (0.0, 0.0), 1.0) is not None
+    assert sr.unsafe_tilt(math.radians(50.0), rated, margin, (0.0, 0.0), 1.0) is not None

@@ -171,3 +171,43 @@ def test_bad_path_is_input_error(path: np.ndarray) -> None:
     blocked[1, 2] = True
     with pytest.raises(InputError):
         simplify(path, blocked, 1.0)
+
+
+def test_segment_cost_integrates_cost_per_cell_length() -> None:
+    from planner.waypoints import segment_cost
+
+    rng = np.random.default_rng(1)
+    cost = rng.uniform(1.0, 5.0, (12, 12)).astype(np.float32)
+    for _ in range(50):
+        r0, c0, r1, c1 = (int(v) for v in rng.integers(0, 12, 4))
+        # Brute force: sample the segment finely and look up the cell under each sample.
+        n = 20000
+        t = (np.arange(n) + 0.5) / n
+        rr = np.floor(r0 + t * (r1 - r0) + 0.5).astype(int)
+        cc = np.floor(c0 + t * (c1 - c0) + 0.5).astype(int)
+        brute = float(cost[rr, cc].astype(np.float64).mean()) * math.hypot(r1 - r0, c1 - c0)
+        assert segment_cost(cost, r0, c0, r1, c1) == pytest.approx(brute, rel=2e-3, abs=1e-9)
+    assert segment_cost(np.ones((3, 5), np.float32), 1, 0, 1, 4) == pytest.approx(4.0)
+
+
+def test_with_costs_a_shortcut_never_cuts_through_what_the_path_went_round() -> None:
+    cost = np.ones((21, 41), np.float32)
+    cost[5:16, 15:26] = 20.0  # a costly patch (steep ground), passable
+    blocked = ~np.isfinite(cost)
+    path = AStarPlanner(cost, 1.0).plan((10, 2), (10, 38)).path
+    assert cost[path[:, 0], path[:, 1]].max() == 1.0  # the grid path goes round it
+    free_only = simplify(path, blocked, 1.0)
+    assert free_only.polyline.tolist() == [[10.0, 2.0], [10.0, 38.0]]  # straight through
+    w = simplify(path, blocked, 1.0, cost)
+    for a, b in zip(w.polyline[:-1], w.polyline[1:], strict=True):
+        n = max(2, int(np.hypot(*(b - a)) / 0.01))
+        pts = np.floor(a + np.linspace(0, 1, n)[:, None] * (b - a) + 0.5).astype(int)
+        assert cost[pts[:, 0], pts[:, 1]].max() == 1.0, (a, b)
+    assert w.polyline_length_m <= w.grid_length_m + 1e-9
+    assert w.polyline_length_m < w.grid_length_m  # it still straightens what it can
+    # On a uniform map the cost rule changes nothing.
+    ones = np.ones((21, 41), np.float32)
+    p2 = AStarPlanner(ones, 1.0).plan((3, 2), (17, 38)).path
+    a = simplify(p2, np.zeros_like(blocked), 1.0)
+    b = simplify(p2, np.zeros_like(blocked), 1.0, ones)
+    assert a.polyline_length_m == pytest.approx(b.polyline_length_m)

@@ -9,8 +9,10 @@ from planner.terrain.source import (
     DTM_SLOPE_RMS_DEG,
     KINDS,
     PC_SLOPE_RMS_DEG,
+    REFINED_SLOPE_RMS_DEG,
     Terrain,
     load_terrain,
+    refine_with_shading,
     terrain_from_dem,
     terrain_from_image,
 )
@@ -22,6 +24,7 @@ from planner.terrain.surface import (
     window_cells,
 )
 
-__all__ = ["DTM_SLOPE_RMS_DEG", "KINDS", "PC_SLOPE_RMS_DEG", "Terrain", "TerrainLayers",
-           "load_terrain", "plane_gradient", "slope_along", "slope_and_step", "slope_deg", "step_m",
-           "terrain_from_dem", "terrain_from_image", "terrain_layers", "window_cells"]
+__all__ = ["DTM_SLOPE_RMS_DEG", "KINDS", "PC_SLOPE_RMS_DEG", "REFINED_SLOPE_RMS_DEG", "Terrain",
+           "TerrainLayers", "load_terrain", "plane_gradient", "refine_with_shading",
+           "slope_along", "slope_and_step", "slope_deg", "step_m", "terrain_from_dem",
+           "terrain_from_image", "terrain_layers", "window_cells"]

@@ -3,12 +3,19 @@
 like an LROC NAC stereo DTM), or, without one, photoclinometry on the image itself, which the
 plan then says it used and how far to trust it.
 
-Trust (measured by ``bench/bench_terrain.py`` against the truth of the built-in default scene,
-slope over a 3 m footprint on the 1 m grid, sun el 30 az 125):
-- the scene's orbital DTM (2 m posts, 6 m effective resolution, 0.25 m noise): slope error
-  ``DTM_SLOPE_RMS_DEG`` RMS; it under-reads the walls of craters smaller than ~20 m;
-- photoclinometry: slope error ``PC_SLOPE_RMS_DEG`` RMS; slopes across the sun are not observed
-  at all and albedo reads as slope (``planner.orbital.photoclinometry``).
+A stereo DTM is true at long wavelengths but smooth below its effective resolution (a 10 m
+crater's 25 deg wall reads ~13 deg); photoclinometry is sharp at the image's pixel but blind
+to slopes across the sun and to long wavelengths. ``refine_with_shading`` keeps each where it
+is good: the DTM below ``split_m`` (a Gaussian low-pass) plus the photoclinometric relief above
+it (the complementary high-pass), the idea of refining stereo DTMs by shape from shading (Kirk
+et al. 2003, ISPRS WG IV/9 "photoclinometry with stereo control"; Alexandrov & Beyer 2018,
+Earth and Space Science 5, "sfs" in the Ames Stereo Pipeline).
+
+Trust (``bench/bench_terrain.py``: slope over a 3 m footprint on the 1 m grid against the
+truth of the built-in default scene, more than 150 m from the pit, sun el 30 az 125): slope
+error RMS ``DTM_SLOPE_RMS_DEG`` for the scene's orbital DTM (2 m posts, 6 m effective
+resolution, 0.25 m noise), ``PC_SLOPE_RMS_DEG`` for photoclinometry alone and
+``REFINED_SLOPE_RMS_DEG`` for the DTM refined by it.
 """
 
 from __future__ import annotations
@@ -24,10 +31,11 @@ from planner.core.frames import GridFrame
 from planner.core.illumination import Illumination
 from planner.orbital.dem import fit_to_grid, load_dem
 
-KINDS = ("dem", "photoclinometry")
+KINDS = ("dem", "photoclinometry", "dem+photoclinometry")
 # Measured slope errors (see the module doc); quoted in every plan made on such terrain.
-DTM_SLOPE_RMS_DEG = 3.7
-PC_SLOPE_RMS_DEG = 6.0
+DTM_SLOPE_RMS_DEG = 3.8
+PC_SLOPE_RMS_DEG = 3.5
+REFINED_SLOPE_RMS_DEG = 2.2
 
 
 @dataclass(frozen=True)
@@ -71,7 +79,8 @@ def terrain_from_dem(elevation_m: np.ndarray, dem_mpp: float, frame: GridFrame,
                          f"not cover the image's {frame.cols} x {frame.rows} at {frame.mpp:g} m")
     return Terrain(on, frame, "dem", source,
                    f"a stereo DTM like the built-in one reads slopes to ~{DTM_SLOPE_RMS_DEG:g} "
-                   f"deg RMS at the rover's scale")
+                   f"deg RMS at the rover's scale, under-reading walls narrower than its "
+                   f"resolution")
 
 
 def load_terrain(path: str | Path, frame: GridFrame) -> Terrain:
@@ -95,3 +104,29 @@ def terrain_from_image(image: np.ndarray, frame: GridFrame,
                    f"photoclinometry from the image (sun el {e:g} deg, az {a:g} deg)",
                    f"slopes only to ~{PC_SLOPE_RMS_DEG:g} deg RMS on the built-in scene, none "
                    f"across the sun; give a DTM (--dem) to plan on measured terrain")
+
+
+def _gaussian(z: np.ndarray, sigma_px: float) -> np.ndarray:
+    import cv2
+
+    return cv2.GaussianBlur(np.asarray(z, np.float32), (0, 0), sigmaX=float(sigma_px),
+                            borderType=cv2.BORDER_REFLECT)
+
+
+def refine_with_shading(dem: Terrain, image: np.ndarray, illumination: Illumination,
+                        split_m: float) -> Terrain:
+    """The DTM ``dem`` below ``split_m`` (Gaussian sigma) plus photoclinometry's relief above
+    it (module doc). Raises ``InputError`` when the sun is not known."""
+    if dem.kind != "dem":
+        raise InputError(f"terrain: only a DTM is refined by shading, got {dem.kind!r}")
+    if not (math.isfinite(split_m) and split_m > 0):
+        raise InputError(f"terrain: refine split must be > 0 m, got {split_m}")
+    pc = terrain_from_image(image, dem.frame, illumination)
+    sigma = split_m / dem.frame.mpp
+    z = _gaussian(dem.elevation_m, sigma) + (pc.elevation_m - _gaussian(pc.elevation_m, sigma))
+    e, a = illumination.sun_elevation_deg, illumination.sun_azimuth_deg
+    return Terrain(z, dem.frame, "dem+photoclinometry",
+                   f"{dem.source}, refined below {split_m:g} m by photoclinometry (sun el "
+                   f"{e:g} deg, az {a:g} deg)",
+                   f"slopes to ~{REFINED_SLOPE_RMS_DEG:g} deg RMS at the rover's scale on the "
+                   f"built-in scene (the DTM alone ~{DTM_SLOPE_RMS_DEG:g})")

@@ -4,6 +4,8 @@ Folder layout (every file written atomically, temp file then rename):
 
 - ``image.png``, ``image.tif``: the orbital image (8-bit; the TIFF is a GeoTIFF);
 - ``elevation.tif``: bare elevation, float32 GeoTIFF [m]; ``albedo.tif``: float32 GeoTIFF;
+- ``dtm.tif``: the orbital DTM product the planner may use (``sim.scene.dtm``: 2 m posts, the
+  same extent, float32 GeoTIFF [m]; ``--dem DIR/dtm.tif``), ``dtm.json`` how it was made;
 - ``hazard_mask.png``: 255 where a truth hazard lies;
 - ``truth.json``: hazards, pit outline, mounds, params, seed, sun, frame description;
 - ``rocks.csv`` (every rock), ``craters.csv`` (every crater, fresh or degraded);
@@ -29,6 +31,7 @@ from planner.core.atomic import atomic_write_json, atomic_write_with
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from sim.scene.craters import CRATER_DTYPE
+from sim.scene.dtm import OrbitalDTM, orbital_dtm
 from sim.scene.generate import Hazard, Scene, SceneParams, viable_lz_fraction
 from sim.scene.pit import PitTruth
 from sim.scene.render import render_orbital
@@ -135,11 +138,13 @@ def truth_dict(scene: Scene, sun: dict[str, float]) -> dict[str, Any]:
 
 
 def save_scene(scene: Scene, out_dir: str | Path, image: np.ndarray | None = None,
-               sun: dict[str, float] | None = None) -> dict[str, Path]:
+               sun: dict[str, float] | None = None,
+               dtm: OrbitalDTM | None = None) -> dict[str, Path]:
     """Write the scene folder; returns ``{name: path}`` of every file written.
 
     ``sun`` holds the rendering angles (keys of ``DEFAULT_SUN``); when ``image`` is None it is
-    rendered with them.
+    rendered with them. ``dtm``: the orbital DTM product to write (default: ``orbital_dtm``
+    of the scene, its noise seeded by the scene's seed).
     """
     sun = {**DEFAULT_SUN, **(sun or {})}
     unknown = set(sun) - set(DEFAULT_SUN)
@@ -167,6 +172,9 @@ def save_scene(scene: Scene, out_dir: str | Path, image: np.ndarray | None = Non
         "truth.json": atomic_write_json(out / "truth.json", truth_dict(scene, sun)),
         "preview.png": _write_png(out / "preview.png", preview(scene, image)),
     }
+    d = dtm if dtm is not None else orbital_dtm(scene)
+    paths["dtm.tif"] = _write_tif(out / "dtm.tif", d.elevation_m, d.frame)
+    paths["dtm.json"] = atomic_write_json(out / "dtm.json", d.metadata())
     return paths
 
 
