@@ -81,7 +81,7 @@ def run_one(task: dict) -> dict:
     from planner.core.errors import InputError
     from planner.mission import plan_mission
     from planner.terrain import slope_along, slope_deg, terrain_from_dem
-    from sim.episode import Mission, inputs_from_plan
+    from sim.episode import Mission, SimConfig, inputs_from_plan
     from sim.scene import SceneParams, generate_scene, render_orbital
     from sim.scene.dtm import orbital_dtm
 
@@ -115,7 +115,7 @@ def run_one(task: dict) -> dict:
                    route_truth_m_above_20=float(np.sum(along > 20.0) * 0.5 * scene.frame.mpp),
                    goal_view=plan.goal_view)
         m = Mission(inputs_from_plan(plan, scene), hidden_rocks=task["hidden_rocks"],
-                    seed=task["draw"])
+                    seed=task["draw"], config=SimConfig(**task["sim"]))
         rep = m.run().report
         d = rep.to_dict()
         row.update(verdict=rep.verdict, passed=bool(rep.passed), reason=rep.reason,
@@ -131,8 +131,9 @@ def run_one(task: dict) -> dict:
 
 
 def key_of(t: dict) -> str:
+    sim = "".join(f"-{k}{v:g}" for k, v in sorted(t["sim"].items()))
     return (f"{t['arm']}-s{t['seed']}-e{t['sun_el']:g}-a{t['az']:g}-p{t['planner_seed']}"
-            f"-d{t['draw']}")
+            f"-d{t['draw']}{sim}")
 
 
 def summarize(rows: list[dict], rated_deg: float = 20.0) -> None:
@@ -208,14 +209,19 @@ def main() -> int:
     ap.add_argument("--arm", choices=ARMS, default="dtm",
                     help="dtm: the scene's orbital DTM (refined by the image's shading); "
                          "pc: photoclinometry only; paper: no terrain, nearest rim cell")
+    ap.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
+                    help="a SimConfig override (a number), as a campaign's [sim] table")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--summary-only", action="store_true")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows_path = out / f"rows-{args.arm}.jsonl"
+    sim = {k: float(v) for k, _, v in (o.partition("=") for o in args.sim)}
+    tag = "".join(f"-{k}{v:g}" for k, v in sorted(sim.items()))
+    rows_path = out / f"rows-{args.arm}{tag}.jsonl"
     tasks = [{"arm": args.arm, "seed": s, "sun_el": float(e), "az": args.azimuth,
-              "planner_seed": args.planner_seed, "draw": d, "hidden_rocks": args.hidden_rocks}
+              "planner_seed": args.planner_seed, "draw": d, "hidden_rocks": args.hidden_rocks,
+              "sim": sim}
              for s in _seeds(args.seeds) for e in (float(x) for x in args.suns.split(","))
              for d in range(args.draws)]
     for t in tasks:

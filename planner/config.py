@@ -101,7 +101,9 @@ class TerrainConfig:
     on the hazard map alone (the paper). Slopes are over ``rover_baseline_m``. The plan keeps
     ``slope_margin_deg`` under the rated slope on the DTM: an orbital DTM smooths crater walls
     narrower than its resolution (``bench/bench_terrain.py`` measures by how much). Cost per
-    metre grows as ``slope_cost * (slope / limit)^2`` up to the limit, and ``step_cost * step /
+    metre grows as ``slope_cost * (slope / limit)^2`` up to the limit, the slope being the
+    steepest within ``corridor_m`` (a route keeps its distance from steep ground: the rover
+    strays a few metres off it when it replans round rocks), and ``step_cost * step /
     max_step``; ground steeper than ``wall_slope_deg`` is a hazard (a wall) for the lander and
     the rover alike, even where the image detector missed it. ``refine_m``: with the sun
     known, a DTM is refined by photoclinometry below this scale (``planner.terrain.
@@ -111,7 +113,8 @@ class TerrainConfig:
     refine_m: float = 4.0
     rover_baseline_m: float = 3.0
     slope_margin_deg: float = 6.0
-    slope_cost: float = 2.0
+    slope_cost: float = 3.0
+    corridor_m: float = 4.0
     step_cost: float = 1.0
     wall_slope_deg: float = 25.0
 
@@ -220,6 +223,7 @@ def validate(cfg: MissionConfig) -> None:
     need(0 <= t.slope_margin_deg < r.max_slope_deg,
          f"terrain.slope_margin_deg must be in [0, rover.max_slope_deg), got "
          f"{t.slope_margin_deg}")
+    need(t.corridor_m >= 0, f"terrain.corridor_m must be >= 0, got {t.corridor_m}")
     need(t.slope_cost >= 0 and t.step_cost >= 0,
          f"terrain.slope_cost and step_cost must be >= 0, got {t.slope_cost}, {t.step_cost}")
     need(r.max_slope_deg <= t.wall_slope_deg < 90,

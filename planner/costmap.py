@@ -94,19 +94,29 @@ class ArrayLayer:
 @dataclass(frozen=True)
 class LimitLayer:
     """A terrain quantity ``values`` (>= 0) with a hard limit: cells above ``limit`` are
-    impassable; below it a cell costs ``weight * (value / limit) ** exponent`` more per metre
-    (so at the limit ``weight`` more; flat ground nothing)."""
+    impassable; below it a cell costs ``weight * (soft / limit) ** exponent`` more per metre,
+    at most ``weight`` (so at the limit ``weight`` more; flat ground nothing). ``soft`` is the
+    quantity the cost grows with: ``values`` itself by default, or, say, its maximum over a
+    corridor, so that routes also keep a distance from steep ground (as Nav2's inflation
+    layer keeps one from obstacles)."""
 
     values: np.ndarray
     limit: float
     weight: float = 1.0
     exponent: float = 2.0
     name: str = "limit"
+    soft: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         v = np.asarray(self.values, dtype=np.float32)
         if v.ndim != 2 or not np.isfinite(v).all() or (v.size and float(v.min()) < 0.0):
             raise InputError(f"cost layer {self.name!r} values must be a finite 2-D grid >= 0")
+        if self.soft is not None:
+            sv = np.asarray(self.soft, dtype=np.float32)
+            if sv.shape != v.shape or not np.isfinite(sv).all() or float(sv.min()) < 0.0:
+                raise InputError(f"cost layer {self.name!r} soft values must be finite, >= 0, "
+                                 f"of the values' shape")
+            object.__setattr__(self, "soft", sv)
         for key in ("limit", "weight", "exponent"):
             x = getattr(self, key)
             if not np.isfinite(x) or x < 0 or (key == "limit" and x == 0):
@@ -117,16 +127,19 @@ class LimitLayer:
     def apply(self, cost: np.ndarray) -> None:
         _check_shape(self.name, self.values, cost.shape)
         v = self.values
+        soft = v if self.soft is None else self.soft
         if self.weight != 0.0:
-            cost += self.weight * np.minimum(v / np.float32(self.limit), 1.0) ** self.exponent
+            cost += self.weight * np.minimum(soft / np.float32(self.limit), 1.0) ** self.exponent
         cost[v > self.limit] = np.inf
 
 
-def slope_layer(slope_deg: np.ndarray, limit_deg: float, weight: float) -> LimitLayer:
+def slope_layer(slope_deg: np.ndarray, limit_deg: float, weight: float,
+                corridor_slope_deg: np.ndarray | None = None) -> LimitLayer:
     """Slope over the rover's footprint: impassable above ``limit_deg``, costing up to
-    ``weight`` more per metre as it approaches it (quadratically: gentle ground is nearly
-    free, ground near the limit is avoided unless the detour is long)."""
-    return LimitLayer(slope_deg, limit_deg, weight, 2.0, "slope")
+    ``weight`` more per metre as the slope (or ``corridor_slope_deg``, the steepest slope
+    near the cell) approaches it (quadratically: gentle ground is nearly free, ground near the
+    limit is avoided unless the detour is long)."""
+    return LimitLayer(slope_deg, limit_deg, weight, 2.0, "slope", corridor_slope_deg)
 
 
 def step_layer(step_m: np.ndarray, max_step_m: float, weight: float) -> LimitLayer:

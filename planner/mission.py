@@ -22,8 +22,9 @@ import numpy as np
 from planner.candidates import Candidates, classify, sample_band
 from planner.config import MissionConfig
 from planner.core.errors import InputError
+from planner.core.frames import GridFrame
 from planner.core.illumination import Illumination
-from planner.costmap import Layer, ObstacleLayer, compose, slope_layer, step_layer
+from planner.costmap import Layer, ObstacleLayer, compose
 from planner.cspace import lander_cspace, rover_cspace
 from planner.goals import GoalSites, goal_sites, rim_goal_cells
 from planner.objective import Objective, make_objective
@@ -39,6 +40,7 @@ from planner.terrain import (
     terrain_from_image,
     terrain_layers,
 )
+from planner.terrain import cost_layers as terrain_cost_layers
 
 __all__ = ["PLAN_SCHEMA_VERSION", "Plan", "PlanningSpace", "SiteMap", "Terrain", "detect_site",
            "plan_mission", "plan_on_map", "planning_space", "rim_goal_cells", "site_from_masks"]
@@ -112,9 +114,7 @@ def planning_space(site: SiteMap, config: MissionConfig | None = None, seed: int
     with stage(t, "costmap", log):
         cost_layers: list[Layer] = [ObstacleLayer(hazard_obs)]
         if layers is not None:
-            cost_layers += [slope_layer(layers.rover_slope_deg, layers.slope_limit_deg,
-                                        cfg.terrain.slope_cost),
-                            step_layer(layers.step_m, layers.max_step_m, cfg.terrain.step_cost)]
+            cost_layers += terrain_cost_layers(layers, cfg.terrain)
         costmap = compose(cost_layers, hazard_obs.shape)
         blocked = ~np.isfinite(costmap)
     with stage(t, "goals", log):
@@ -169,6 +169,21 @@ def _image_sun(site: SiteMap) -> Illumination | None:
     return None if e is None or a is None else Illumination(e, a)
 
 
+# Beyond the LZ band's outer edge (and the lander's disc) a route strays this far at most.
+WINDOW_MARGIN_M = 60.0
+
+
+def planning_window(pit_center_px: tuple[float, float], frame: GridFrame,
+                    config: MissionConfig) -> tuple[int, int, int, int]:
+    """``(r0, r1, c0, c1)``: the square around the pit (``(col, row)``) that the LZs and their
+    routes lie in: the band's outer radius, the lander's disc and ``WINDOW_MARGIN_M``."""
+    f = frame
+    reach = (config.band.outer_m + config.lander.diameter_m / 2.0 + WINDOW_MARGIN_M) / f.mpp
+    c, r = pit_center_px
+    return (max(int(r - reach), 0), min(int(r + reach) + 1, f.rows),
+            max(int(c - reach), 0), min(int(c + reach) + 1, f.cols))
+
+
 def image_terrain(image: np.ndarray, site: SiteMap, terrain: Terrain | None,
                   config: MissionConfig, log: Log | None = None) -> Terrain | None:
     """The terrain ``plan_mission`` plans on: a given DTM refined by photoclinometry from the
@@ -182,7 +197,9 @@ def image_terrain(image: np.ndarray, site: SiteMap, terrain: Terrain | None,
         if terrain is None:
             terrain = terrain_from_image(image, site.frame, sun)
         elif terrain.kind == "dem":
-            terrain = refine_with_shading(terrain, image, sun, config.terrain.refine_m)
+            terrain = refine_with_shading(terrain, image, sun, config.terrain.refine_m,
+                                          planning_window(site.pit.center_px, site.frame,
+                                                          config))
     site.timings_s.update(t)
     return terrain
 

@@ -17,6 +17,7 @@ from planner.cspace import rover_cspace
 from planner.goals import nearest_goals
 from planner.mission import (
     detect_site,
+    image_terrain,
     plan_mission,
     plan_on_map,
     planning_space,
@@ -46,12 +47,17 @@ def test_plan_mission_is_plan_on_map_of_detect_site(site):
     _, image = site
     whole = plan_mission(image, 1.0, _cfg(), seed=2, sun_elevation_deg=30.0)
     s = detect_site(image, 1.0, SUN, HazardParams())
-    parts = plan_on_map(s, _cfg(), seed=2)
+    # No DTM given and the sun known: plan_mission plans on photoclinometry from the image.
+    terrain = image_terrain(image, s, None, _cfg())
+    assert terrain is not None and terrain.kind == "photoclinometry"
+    parts = plan_on_map(s, _cfg(), seed=2, terrain=terrain)
     assert parts.lz_rc == whole.lz_rc and parts.goal_rc == whole.goal_rc
     np.testing.assert_array_equal(parts.best.path_rc, whole.best.path_rc)
     np.testing.assert_array_equal(parts.hazards.occupancy, whole.hazards.occupancy)
-    assert set(whole.timings_s) == {"hazards", "pit", "cspace", "candidates", "goals",
-                                    "costmap", "optimize"}
+    np.testing.assert_array_equal(parts.terrain.rover_slope_deg, whole.terrain.rover_slope_deg)
+    assert parts.notes == whole.notes and whole.notes[0].startswith("terrain: photoclinometry")
+    assert set(whole.timings_s) == {"hazards", "pit", "photoclinometry", "terrain", "cspace",
+                                    "candidates", "goals", "costmap", "optimize"}
     assert whole.site is not None and whole.site.detected and whole.space is not None
     np.testing.assert_array_equal(s.occupancy, s.hazards.occupancy | s.pit.mask)
 

@@ -222,3 +222,48 @@ def test_blocked_rim_says_which_slope_and_stand_off_would_open_it():
     assert "raise goal.search_m to" in msg  # level ground begins 26 m back from the edge
     cfg = _scarp_cfg().replace(goal=GoalConfig(min_view=0.0, search_m=30.0))
     assert plan_on_map(site, cfg, seed=0, terrain=terrain).goal_rc is not None
+
+
+def test_terrain_and_goal_config_sections(tmp_path):
+    from planner.config import load_config
+
+    p = tmp_path / "m.toml"
+    p.write_text("[rover]\nmax_slope_deg = 18\n[terrain]\nsource = 'none'\nslope_margin_deg = 4"
+                 "\n[goal]\nmode = 'nearest-rim'\nmin_view = 0.3\n[lander]\nmax_slope_deg = 8\n")
+    cfg = load_config(p)
+    assert cfg.rover.max_slope_deg == 18.0 and cfg.terrain.source == "none"
+    assert cfg.goal.mode == "nearest-rim" and cfg.goal.min_view == 0.3
+    assert cfg.lander.max_slope_deg == 8.0
+    bad = [("[goal]\nmode = 'best'", "goal.mode"),
+           ("[terrain]\nsource = 'lidar'", "terrain.source"),
+           ("[terrain]\nslope_margin_deg = 20", "terrain.slope_margin_deg"),
+           ("[terrain]\nwall_slope_deg = 15", "terrain.wall_slope_deg"),
+           ("[goal]\nmin_view = 1.5", "goal.min_view"),
+           ("[rover]\nmax_slope_deg = 0", "rover.max_slope_deg"),
+           ("[lander]\nfootprint_m = -1", "lander.max_slope_deg"),
+           ("[terrain]\nrefine_m = -1", "terrain.refine_m"), ("[goal]\nnope = 1", "unknown key")]
+    for text, field in bad:
+        p.write_text(text)
+        with pytest.raises(InputError) as e:
+            load_config(p)
+        assert field in str(e.value) and "\n" not in str(e.value), text
+
+
+def test_routes_keep_their_distance_from_steep_ground():
+    """The slope cost grows with the steepest slope within terrain.corridor_m: next to a wall
+    the ground costs as much as ground at the limit, beyond the corridor it is free again."""
+    frame = GridFrame((60, 80), MPP)
+    z = np.zeros((60, 80), np.float32)
+    z[:, 40:] = np.tan(np.radians(40.0)) * np.arange(40)[None, :]  # a wall face from col 40
+    cfg = MissionConfig()
+    lay = terrain_layers(Terrain(z, frame, "dem", "test", "exact"), cfg)
+    from planner.terrain import cost_layers
+
+    cost = compose(cost_layers(lay, cfg.terrain), z.shape)
+    # The footprint first feels the wall at column 40; the corridor reaches 4 cells back.
+    near = 40 - round(cfg.terrain.corridor_m)
+    assert lay.rover_slope_deg[30, near] < 0.1  # flat ground, inside the corridor
+    assert cost[30, near] == pytest.approx(1.0 + cfg.terrain.slope_cost, rel=1e-6)
+    assert cost[30, near - 2] == pytest.approx(1.0)  # beyond it: free
+    assert cost[30, 10] == pytest.approx(1.0)
+    assert np.isinf(cost[30, 45:-3]).all()  # on the wall: impassable

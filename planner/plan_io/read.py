@@ -20,7 +20,7 @@ from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from planner.core.illumination import Illumination
 from planner.core.raster import MAX_PIXELS, MPP_RANGE
-from planner.costmap import ObstacleLayer, compose, slope_layer, step_layer
+from planner.costmap import ObstacleLayer, compose
 from planner.goals import GoalSites
 from planner.objective import Objective, make_objective
 from planner.optimize.problem import Evaluation
@@ -42,6 +42,7 @@ from planner.plan_io.write import (
 )
 from planner.site import SiteMap
 from planner.terrain import KINDS, Terrain, TerrainLayers, terrain_layers
+from planner.terrain import cost_layers as terrain_cost_layers
 from planner.vantage import Vantages, pit_edge
 from planner.waypoints import grid_length_m, polyline_length_m
 
@@ -317,9 +318,7 @@ class _Reader:
                             f"{expected!r})")
         cost_layers = [ObstacleLayer(masks["rover_map"])]
         if terrain is not None:
-            cost_layers += [slope_layer(terrain.rover_slope_deg, terrain.slope_limit_deg,
-                                        cfg.terrain.slope_cost),
-                            step_layer(terrain.step_m, terrain.max_step_m, cfg.terrain.step_cost)]
+            cost_layers += terrain_cost_layers(terrain, cfg.terrain)
         costmap = compose(cost_layers, f.shape)
 
         pit = pit_from_mask(pit_mask, f.mpp, self.get("pit.method", str))

@@ -4,7 +4,7 @@ the rover's and the lander's footprints, step, steep walls as hazards). ``planne
 composes the rover's layers into the costmap; ``planner.vantage`` looks into the pit from the
 rim on the same elevation."""
 
-from planner.terrain.layers import TerrainLayers, slope_along, terrain_layers
+from planner.terrain.layers import TerrainLayers, cost_layers, slope_along, terrain_layers
 from planner.terrain.source import (
     DTM_SLOPE_RMS_DEG,
     KINDS,
@@ -25,6 +25,6 @@ from planner.terrain.surface import (
 )
 
 __all__ = ["DTM_SLOPE_RMS_DEG", "KINDS", "PC_SLOPE_RMS_DEG", "REFINED_SLOPE_RMS_DEG", "Terrain",
-           "TerrainLayers", "load_terrain", "plane_gradient", "refine_with_shading",
+           "TerrainLayers", "cost_layers", "load_terrain", "plane_gradient", "refine_with_shading",
            "slope_along", "slope_and_step", "slope_deg", "step_m", "terrain_from_dem",
            "terrain_from_image", "terrain_layers", "window_cells"]

@@ -3,6 +3,9 @@
 - ``rover_slope_deg``: slope over the rover's footprint (``terrain.rover_baseline_m``): the
   costmap's slope layer, impassable above the planning limit (the rated slope
   ``rover.max_slope_deg`` less ``terrain.slope_margin_deg``);
+- ``corridor_slope_deg``: the steepest ``rover_slope_deg`` within ``terrain.corridor_m`` of
+  each cell (a grey dilation): what the slope cost grows with, so a route keeps away from
+  steep ground by about as far as the rover strays off it when it replans round rocks;
 - ``step_m``: the step over the same footprint (``planner.terrain.surface``), impassable above
   ``rover.max_step_m``, a cost below;
 - ``lander_slope_deg``: slope over the lander's footprint (``lander.footprint_m``); an LZ whose
@@ -36,6 +39,7 @@ class TerrainLayers:
 
     terrain: Terrain
     rover_slope_deg: np.ndarray
+    corridor_slope_deg: np.ndarray
     step_m: np.ndarray
     lander_slope_deg: np.ndarray
     wall: np.ndarray
@@ -67,6 +71,17 @@ def _drop_specks(mask: np.ndarray, min_cells: int) -> np.ndarray:
     return keep[lab]
 
 
+def _corridor_max(slope: np.ndarray, radius_m: float, mpp: float) -> np.ndarray:
+    """The largest ``slope`` within ``radius_m`` of each cell (a disc grey dilation)."""
+    import cv2
+
+    r = round(radius_m / mpp)
+    if r < 1:
+        return slope
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return cv2.dilate(slope, disc, borderType=cv2.BORDER_REFLECT_101)
+
+
 def terrain_layers(terrain: Terrain, config) -> TerrainLayers:
     """The layers of ``terrain`` for a ``planner.config.MissionConfig`` (its ``rover``,
     ``lander`` and ``terrain`` sections)."""
@@ -77,10 +92,13 @@ def terrain_layers(terrain: Terrain, config) -> TerrainLayers:
     rover, step = slope_and_step(z, mpp, tc.rover_baseline_m)
     t["rover_slope_step"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    corridor = _corridor_max(rover, tc.corridor_m, mpp)
+    t["corridor"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     lander = slope_deg(z, mpp, ld.footprint_m)
     wall = _drop_specks(rover > tc.wall_slope_deg, MIN_WALL_CELLS)
     t["lander_slope_wall"] = time.perf_counter() - t0
-    return TerrainLayers(terrain, rover, step, lander, wall,
+    return TerrainLayers(terrain, rover, corridor, step, lander, wall,
                          r.max_slope_deg - tc.slope_margin_deg, r.max_slope_deg, r.max_step_m,
                          ld.max_slope_deg, tc.wall_slope_deg, t)
 
@@ -104,3 +122,13 @@ def slope_along(slope: np.ndarray, polyline_rc: np.ndarray,
     ri = np.clip(np.rint(rr).astype(int), 0, slope.shape[0] - 1)
     ci = np.clip(np.rint(cc).astype(int), 0, slope.shape[1] - 1)
     return s, slope[ri, ci].astype(np.float64)
+
+
+def cost_layers(layers: TerrainLayers, terrain_config) -> list:
+    """The rover's terrain cost layers (``planner.costmap``): slope (hard at the planning
+    limit, the cost growing with the corridor's slope) and step (hard at the clearance)."""
+    from planner.costmap import slope_layer, step_layer
+
+    return [slope_layer(layers.rover_slope_deg, layers.slope_limit_deg,
+                        terrain_config.slope_cost, layers.corridor_slope_deg),
+            step_layer(layers.step_m, layers.max_step_m, terrain_config.step_cost)]

@@ -113,17 +113,45 @@ def _gaussian(z: np.ndarray, sigma_px: float) -> np.ndarray:
                             borderType=cv2.BORDER_REFLECT)
 
 
+# The refinement is local (the relief below split_m): a window is shaded with this many split
+# lengths of margin, so its edges (where the photoclinometric integration is least sure) are
+# left out.
+WINDOW_PAD_SPLITS = 12
+
+
 def refine_with_shading(dem: Terrain, image: np.ndarray, illumination: Illumination,
-                        split_m: float) -> Terrain:
+                        split_m: float,
+                        window_px: tuple[int, int, int, int] | None = None) -> Terrain:
     """The DTM ``dem`` below ``split_m`` (Gaussian sigma) plus photoclinometry's relief above
-    it (module doc). Raises ``InputError`` when the sun is not known."""
+    it (module doc), over ``window_px = (r0, r1, c0, c1)`` of the grid (None: all of it; the
+    DTM as it is outside). Raises ``InputError`` when the sun is not known."""
     if dem.kind != "dem":
         raise InputError(f"terrain: only a DTM is refined by shading, got {dem.kind!r}")
     if not (math.isfinite(split_m) and split_m > 0):
         raise InputError(f"terrain: refine split must be > 0 m, got {split_m}")
-    pc = terrain_from_image(image, dem.frame, illumination)
+    rows, cols = dem.frame.shape
+    r0, r1, c0, c1 = window_px if window_px is not None else (0, rows, 0, cols)
+    pad = math.ceil(WINDOW_PAD_SPLITS * split_m / dem.frame.mpp) if window_px else 0
+    a0, a1, b0, b1 = max(r0 - pad, 0), min(r1 + pad, rows), max(c0 - pad, 0), min(c1 + pad, cols)
+    if a1 - a0 < 2 or b1 - b0 < 2:
+        raise InputError(f"terrain: refine window {window_px} misses the {rows} x {cols} grid")
+    crop = dem.frame.crop(a0, a1, b0, b1)
+    pc = terrain_from_image(np.asarray(image)[a0:a1, b0:b1], crop, illumination)
     sigma = split_m / dem.frame.mpp
-    z = _gaussian(dem.elevation_m, sigma) + (pc.elevation_m - _gaussian(pc.elevation_m, sigma))
+    z = dem.elevation_m.copy()
+    fine = pc.elevation_m - _gaussian(pc.elevation_m, sigma)
+    coarse = _gaussian(dem.elevation_m[a0:a1, b0:b1], sigma)
+    # The refined surface inside the window, the DTM beyond it, blended over the inner half of
+    # the margin (so no seam becomes a slope, and the shaded crop's own edges are unused).
+    inside = np.zeros((a1 - a0, b1 - b0), np.uint8)
+    inside[r0 - a0:r1 - a0, c0 - b0:c1 - b0] = 1
+    blend = inside.astype(np.float32)
+    if pad:
+        import cv2
+
+        d = cv2.distanceTransform(1 - inside, cv2.DIST_L2, 3)
+        blend = np.clip(1.0 - d / (pad / 2.0), 0.0, 1.0).astype(np.float32)
+    z[a0:a1, b0:b1] = (1.0 - blend) * z[a0:a1, b0:b1] + blend * (coarse + fine)
     e, a = illumination.sun_elevation_deg, illumination.sun_azimuth_deg
     return Terrain(z, dem.frame, "dem+photoclinometry",
                    f"{dem.source}, refined below {split_m:g} m by photoclinometry (sun el "
