@@ -10,7 +10,7 @@ import pytest
 
 from planner.config import BandConfig, MissionConfig
 from planner.cspace import clearance_m, rover_cspace
-from planner.mission import plan_mission
+from planner.mission import PLAN_SCHEMA_VERSION, plan_mission
 from sim.cli import main as cli
 from sim.scene import SceneParams, generate_scene, render_orbital
 
@@ -121,7 +121,7 @@ def test_plan_command_writes_outputs(small_site, tmp_path, capsys):
                             "--sun-elevation", "45", "--out", str(out)], capsys)
     assert code == 0
     doc = json.loads((out / "plan.json").read_text())
-    assert doc["schema_version"] == 2 and doc["lengths_m"]["polyline"] >= 300.0
+    assert doc["schema_version"] == PLAN_SCHEMA_VERSION and doc["lengths_m"]["polyline"] >= 300.0
     assert len(doc["waypoints"]["px"]) == len(doc["waypoints"]["m"]) >= 2
     assert doc["waypoints"]["px"][0] == doc["lz"]["px"]
     assert (out / "plan_overlay.png").stat().st_size > 0 and (out / "rover_map.png").exists()
