@@ -270,6 +270,8 @@ class Mission:
         self._scan_turn_rad = (math.radians(cfg.scan_every_deg) if cfg.scan_every_deg > 0
                                else math.inf)
         self._tip_rad = math.radians(cfg.tip_deg)
+        self._unsafe = (math.radians(self.inputs.rated_slope_deg),
+                        math.radians(cfg.tilt_margin_deg))
         if cfg.sensing:
             # Before its first move the rover images where it stands: the ground under it is
             # known (it stands there), the front pair sees ahead and the rear pair behind.
@@ -300,6 +302,9 @@ class Mission:
             if v is not None:
                 return v
         v = stop_rules.tipped_over(tilt, self._tip_rad, xy, t)
+        if v is not None:
+            return v
+        v = stop_rules.unsafe_tilt(tilt, *self._unsafe, xy, t)
         if v is not None:
             return v
         ax, ay, at = self._anchor

@@ -24,6 +24,7 @@ from sim.report import (
     corridor_covers_track,
     extra_section,
     mission_passed,
+    tilt_section,
     verdict_reason,
 )
 from sim.stop_rules import Verdict
@@ -105,6 +106,8 @@ def mission_result(m: Any, verdict: Verdict, wall_s: float) -> MissionResult:
             m.time_limit_s),
         contacts=led.visibility_section(),
         navigation=navigation_section(m),
+        tilt=tilt_section(m.steps, led.collisions, m.inputs.rated_slope_deg, cfg.tilt_margin_deg,
+                          m.terrain, 2.0 * g["half_length_m"]),
     )
     return MissionResult(report, m.steps, m.rays, m.routes, m.rocks, m.rock_hidden,
                          m.rock_placed, m.rock_on_route, m.terrain)

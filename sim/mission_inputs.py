@@ -40,6 +40,7 @@ class MissionInputs:
     planned_length_m: float | None = None
     terrain_source: str = SCENE_TERRAIN
     rim_goals_m: np.ndarray | None = None
+    rated_slope_deg: float = 20.0  # the rover's rated slope (the plan's rover.max_slope_deg)
 
     def __post_init__(self) -> None:
         shape = tuple(self.frame.shape)
@@ -74,7 +75,8 @@ def inputs_from_plan(plan: Any, scene: Any) -> MissionInputs:
                          waypoints_m=plan.waypoints_m, requirement_m=plan.config.requirement_m,
                          margin_m=plan.config.rover.margin_m,
                          planned_length_m=float(plan.length_m),
-                         rim_goals_m=_rim_goals_of_plan(plan))
+                         rim_goals_m=_rim_goals_of_plan(plan),
+                         rated_slope_deg=float(plan.config.rover.max_slope_deg))
 
 
 def _rim_goals_of_plan(plan: Any) -> np.ndarray | None:
@@ -92,7 +94,8 @@ def inputs_from_terrain(plan: Any, elevation_m: np.ndarray, terrain_source: str
                          waypoints_m=plan.waypoints_m, requirement_m=plan.config.requirement_m,
                          margin_m=plan.config.rover.margin_m,
                          planned_length_m=float(plan.length_m), terrain_source=terrain_source,
-                         rim_goals_m=_rim_goals_of_plan(plan))
+                         rim_goals_m=_rim_goals_of_plan(plan),
+                         rated_slope_deg=float(plan.config.rover.max_slope_deg))
 
 
 def _check_same_grid(a: GridFrame, b: GridFrame) -> None:
