@@ -48,6 +48,10 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sun-azimuth", type=float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
+    p.add_argument("--dem", metavar="FILE", help="co-registered orbital DTM (GeoTIFF, e.g. an "
+                   "LROC NAC DTM) to plan on, and for run to drive on; without it a given image "
+                   "is planned on photoclinometry (the plan's notes say so) and the built-in "
+                   "scene on its orbital DTM product (dtm.tif beside its truth)")
     p.add_argument("--allow-unresolved", action="store_true",
                    help="plan even when the image's pixels cannot show hazards of "
                    "hazards.min_diameter_m; the plan records it")
@@ -86,6 +90,9 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     if args.image is None:
         if args.mpp is not None:
             raise InputError("--mpp applies to a given IMAGE; the built-in scene has its own scale")
+        if args.dem is not None:
+            raise InputError("--dem applies to a given IMAGE; the built-in scene has its own "
+                             "orbital DTM product")
         from sim.scene import SceneParams
 
         elev = DEFAULT_SUN_ELEVATION_DEG if args.sun_elevation is None else args.sun_elevation
@@ -97,6 +104,9 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         provenance: dict[str, Any] = {"builtin_scene": {
             "seed": args.scene_seed, "sun_elevation_deg": elev, "sun_azimuth_deg": az}}
     else:
+        if args.dem is not None and not Path(args.dem).is_file():
+            raise InputError(f"--dem {args.dem}: no such file; expected a co-registered "
+                             "elevation GeoTIFF")
         img = load_image(args.image, args.mpp)
         # An angle not given on the command line comes from the image's metadata (its sidecar),
         # else stays unknown for detect_site to estimate from the shadows (plan.json site.sun).
@@ -109,7 +119,7 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
             cfg = cfg.replace(illumination=sun)
         source = GivenImage(img.pixels, img.mpp, sun_elevation_deg=sun.sun_elevation_deg,
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
-                            dem_path=getattr(args, "dem", None))
+                            dem_path=args.dem)
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
         provenance = {"image": {"path": str(Path(args.image).resolve()), "mpp": img.mpp,
                                 "mpp_from": img.mpp_from}}

@@ -18,7 +18,7 @@ def register(sub: Any) -> None:
     p = sub.add_parser("run", help=COMMANDS["run"],
                        description=__doc__)
     add_plan_arguments(p)  # includes --seed, used for the plan and the hidden rocks
-    add_sim_arguments(p, with_seed=False)
+    add_sim_arguments(p, with_seed=False, with_dem=False)  # --dem is a plan argument
     p.add_argument("--out", help="run folder (default logs/run-<time>)")
     p.set_defaults(func=main)
 

@@ -22,12 +22,14 @@ NO_TERRAIN = ("simulate needs terrain: --scene DIR for a synthetic scene, --dem 
               "--sun-elevation/--sun-azimuth for a plan on a real image")
 
 
-def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True) -> None:
+def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True,
+                      with_dem: bool = True) -> None:
     p.add_argument("--hidden-rocks", type=int, default=3, metavar="N",
                    help="rocks put on the planned route to exercise replanning (default 3)")
-    p.add_argument("--dem", metavar="FILE", help="for a plan on a real image: a co-registered "
-                   "elevation GeoTIFF (e.g. an LROC NAC DTM); without it the terrain comes from "
-                   "the image by photoclinometry")
+    if with_dem:
+        p.add_argument("--dem", metavar="FILE", help="for a plan on a real image: a "
+                       "co-registered elevation GeoTIFF (e.g. an LROC NAC DTM); without it the "
+                       "terrain comes from the image by photoclinometry")
     if with_seed:
         p.add_argument("--seed", type=int, default=0,
                        help="seed for the hidden rocks (default 0)")

@@ -40,6 +40,7 @@ from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVA
 
 if TYPE_CHECKING:  # the heavy modules load when a stage runs, not on import
     from planner.mission import Plan
+    from planner.terrain import Terrain
     from sim.episode import MissionInputs, MissionResult, SimConfig, SimReport
     from sim.scene import Scene, SceneParams
 
@@ -220,8 +221,30 @@ def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
         mission = mission.replace(illumination=Illumination(src.sun_elevation_deg,
                                                             src.sun_azimuth_deg))
     with _Stage(r, "plan", "plan_s"):
+        terrain = _planning_terrain(src, r, mpp, mission)
         r.plan = plan_mission(r.image, mpp, mission, pit_center_px=spec.pit_center_px,
-                              seed=spec.seed, progress=progress, log=log, source=source)
+                              seed=spec.seed, progress=progress, log=log, source=source,
+                              terrain=terrain)
+
+
+def _planning_terrain(src: BuiltinScene | GivenImage, r: RunResult, mpp: float,
+                      mission: MissionConfig) -> Terrain | None:
+    """The orbital DTM the planner is given: a built-in scene's DTM product (made like a NAC
+    stereo DTM from its surface, never the truth grid itself), a given image's ``--dem``, or
+    none (a given image is then planned on photoclinometry when its sun is known)."""
+    from planner.core.frames import GridFrame
+    from planner.terrain import load_terrain, terrain_from_dem
+
+    if mission.terrain.source == "none":
+        return None
+    if isinstance(src, GivenImage):
+        if src.dem_path is None:
+            return None
+        return load_terrain(src.dem_path, GridFrame(r.image.shape[:2], mpp))
+    from sim.scene.dtm import orbital_dtm
+
+    d = orbital_dtm(r.scene)
+    return terrain_from_dem(d.elevation_m, d.frame.mpp, r.scene.frame, d.description)
 
 
 def _terrain(src: GivenImage, r: RunResult) -> tuple[np.ndarray, str]:

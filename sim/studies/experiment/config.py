@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planner.config import MissionConfig
+from planner.config import GoalConfig, MissionConfig, TerrainConfig
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG
 
@@ -85,7 +85,9 @@ class ExperimentConfig:
     extent_m: float = 2560.0
     candidate_seed: int = 0  # LZ candidates: fixed per image, shared by every optimiser
     sa_seed0: int = 0  # SA seed of image i, run k: sa_seed0 + 1000 i + k
-    mission: MissionConfig = field(default_factory=MissionConfig)
+    # The paper's mission: the hazard map alone (no terrain layers) and the nearest rim cell as
+    # the goal, so Table I compares like with like.
+    mission: MissionConfig = field(default_factory=lambda: paper_mission())
     truth_map: bool = True  # also run the optimisers on the truth hazard map
     simulate: bool = True
     sim_objectives: tuple[str, ...] = ("deviation", "at-least")
@@ -116,10 +118,16 @@ class ExperimentConfig:
         return self.sa_seed0 + 1000 * image + run
 
 
+def paper_mission(**changes: Any) -> MissionConfig:
+    """The paper's planning problem: terrain layers off, goal = the nearest rim cell."""
+    return MissionConfig(terrain=TerrainConfig(source="none"), goal=GoalConfig(mode="nearest-rim"),
+                         **changes)
+
+
 def small_config(**changes: Any) -> ExperimentConfig:
     """The reduced experiment (tests, quick looks): 2 images x 2 SA seeds on a 1280 m scene
     with the mission scaled to it (300 m requirement, 150-450 m band, 2,000 candidates)."""
-    m = MissionConfig(requirement_m=300.0)
+    m = paper_mission(requirement_m=300.0)
     m = m.replace(band=dataclasses.replace(m.band, inner_m=150.0, outer_m=450.0,
                                            candidates=2000))
     base = dict(conditions=(DEFAULT_CONDITIONS[3], DEFAULT_CONDITIONS[1]), sa_runs=2,
