@@ -162,9 +162,11 @@ class MissionConfig:
     requirement_m: float = 550.0  # the ConOps traverse (GLXP asked 500 m)
     objective: str = "at-least"
     optimizer: str = "field"
-    # at-least plans for requirement + margin, so that a follower cutting corners still drives
-    # the requirement; 0 gives the bare requirement.
-    length_margin_m: float = 5.0
+    # at-least plans for requirement + margin, so that the drive still meets the requirement
+    # when it strays from the plan: the follower cuts corners, and a replan round a rock or
+    # off a slope takes another way of nearly the same cost (on terrain costs, 5-10 % shorter
+    # or longer; the default run drove 548 m of a 555 m plan). 0 gives the bare requirement.
+    length_margin_m: float = 25.0
     band: BandConfig = field(default_factory=BandConfig)
     lander: LanderConfig = field(default_factory=LanderConfig)
     rover: RoverConfig = field(default_factory=RoverConfig)

@@ -191,7 +191,8 @@ class Mission:
             goal_sites_xy_m=inputs.rim_goals_m,
             soft_m=max(geo["half_diagonal_m"] + inputs.margin_m, self.inflate_m),
             soft_cost=cfg.hazard_soft_cost, footprint=self.footprint, local_map=cfg.local_map,
-            local_planner=cfg.local_planner, start_xy_m=(float(lz[0]), float(lz[1])))
+            local_planner=cfg.local_planner, start_xy_m=(float(lz[0]), float(lz[1])),
+            prior_cost=region.prior_cost)
         self.recovery = Recovery(cfg.recovery)
 
         self.worlds = MissionWorlds(self.terrain, self.rocks, cfg.tile_m,
@@ -272,6 +273,7 @@ class Mission:
         self._tip_rad = math.radians(cfg.tip_deg)
         self._unsafe = (math.radians(self.inputs.rated_slope_deg),
                         math.radians(cfg.tilt_margin_deg))
+        self._tilt_over_since: float | None = None  # when the tilt last went over that limit
         if cfg.sensing:
             # Before its first move the rover images where it stands: the ground under it is
             # known (it stands there), the front pair sees ahead and the rear pair behind.
@@ -304,7 +306,13 @@ class Mission:
         v = stop_rules.tipped_over(tilt, self._tip_rad, xy, t)
         if v is not None:
             return v
-        v = stop_rules.unsafe_tilt(tilt, *self._unsafe, xy, t)
+        if tilt > self._unsafe[0] + self._unsafe[1]:
+            if self._tilt_over_since is None:
+                self._tilt_over_since = t
+        else:
+            self._tilt_over_since = None
+        over_s = 0.0 if self._tilt_over_since is None else t - self._tilt_over_since
+        v = stop_rules.unsafe_tilt(tilt, *self._unsafe, xy, t, over_s, cfg.tilt_dwell_s)
         if v is not None:
             return v
         ax, ay, at = self._anchor

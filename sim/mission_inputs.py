@@ -41,11 +41,16 @@ class MissionInputs:
     terrain_source: str = SCENE_TERRAIN
     rim_goals_m: np.ndarray | None = None
     rated_slope_deg: float = 20.0  # the rover's rated slope (the plan's rover.max_slope_deg)
+    # The planner's costmap (cost per metre, inf = blocked) with its terrain layers: the
+    # rover's global map starts from it, so a replan keeps the slopes the plan avoided.
+    prior_cost: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         shape = tuple(self.frame.shape)
-        for name, a in (("elevation_m", self.elevation_m),
-                        ("rover_obstacle", self.rover_obstacle)):
+        grids = [("elevation_m", self.elevation_m), ("rover_obstacle", self.rover_obstacle)]
+        if self.prior_cost is not None:
+            grids.append(("prior_cost", self.prior_cost))
+        for name, a in grids:
             if np.shape(a) != shape:
                 raise InputError(f"{name}: expected the plan grid {shape}, got {np.shape(a)} "
                                  f"(was the plan made on this scene's image?)")
@@ -76,7 +81,15 @@ def inputs_from_plan(plan: Any, scene: Any) -> MissionInputs:
                          margin_m=plan.config.rover.margin_m,
                          planned_length_m=float(plan.length_m),
                          rim_goals_m=_rim_goals_of_plan(plan),
-                         rated_slope_deg=float(plan.config.rover.max_slope_deg))
+                         rated_slope_deg=float(plan.config.rover.max_slope_deg),
+                         prior_cost=_prior_cost(plan))
+
+
+def _prior_cost(plan: Any) -> np.ndarray | None:
+    """The plan's costmap when it was planned on terrain (else the C-space says it all)."""
+    if getattr(plan, "terrain", None) is None or getattr(plan, "costmap", None) is None:
+        return None
+    return np.asarray(plan.costmap, dtype=np.float32)
 
 
 def _rim_goals_of_plan(plan: Any) -> np.ndarray | None:
@@ -95,7 +108,8 @@ def inputs_from_terrain(plan: Any, elevation_m: np.ndarray, terrain_source: str
                          margin_m=plan.config.rover.margin_m,
                          planned_length_m=float(plan.length_m), terrain_source=terrain_source,
                          rim_goals_m=_rim_goals_of_plan(plan),
-                         rated_slope_deg=float(plan.config.rover.max_slope_deg))
+                         rated_slope_deg=float(plan.config.rover.max_slope_deg),
+                         prior_cost=_prior_cost(plan))
 
 
 def _check_same_grid(a: GridFrame, b: GridFrame) -> None:

@@ -69,6 +69,7 @@ class MissionRegion:
     frame: GridFrame
     prior_obstacle: np.ndarray
     terrain: TerrainPatch
+    prior_cost: np.ndarray | None = None  # the planner's costmap there (terrain layers)
 
 
 def crop_region(inputs: MissionInputs, margin_m: float, wheel_radius_m: float) -> MissionRegion:
@@ -93,7 +94,9 @@ def crop_region(inputs: MissionInputs, margin_m: float, wheel_radius_m: float) -
     kept = frame.crop(r0, r0 + k * (elev.shape[0] - 1) + 1, c0, c0 + k * (elev.shape[1] - 1) + 1)
     return MissionRegion((r0, r1, c0, c1), frame.crop(r0, r1, c0, c1),
                          np.asarray(inputs.rover_obstacle[r0:r1, c0:c1], dtype=bool),
-                         TerrainPatch(elev, mpp * k, kept.center_xy_m))
+                         TerrainPatch(elev, mpp * k, kept.center_xy_m),
+                         None if inputs.prior_cost is None
+                         else np.asarray(inputs.prior_cost[r0:r1, c0:c1], dtype=np.float32))
 
 
 @dataclass(frozen=True)

@@ -493,8 +493,22 @@ def tilt_section(steps: StepLog, collisions: list[Collision], rated_slope_deg: f
                 "max_deg": round(float(tilt[k]), DECIMALS),
                 "seconds_above_deg": above,
                 "seconds_above_rated": round(float(dt[tilt > rated_slope_deg].sum()), DECIMALS),
+                # the longest spell over rated + margin (unsafe_tilt needs it to last)
+                "longest_over_unsafe_s": round(_longest_spell_s(
+                    dt, tilt > rated_slope_deg + margin_deg), DECIMALS),
                 "worst": worst})
     return out
+
+
+def _longest_spell_s(dt: np.ndarray, over: np.ndarray) -> float:
+    """The longest run of consecutive samples where ``over`` holds, in seconds."""
+    if not over.any():
+        return 0.0
+    run = np.where(over, dt, 0.0)
+    # cumulative sum restarted at every False sample
+    c = np.cumsum(run)
+    reset = np.maximum.accumulate(np.where(over, 0.0, c))
+    return float((c - reset).max())
 
 
 def terrain_slope_deg(terrain: TerrainPatch, x_m: float, y_m: float,

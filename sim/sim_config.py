@@ -36,6 +36,8 @@ class SimConfig:
     tip_deg: float = 45.0
     # unsafe_tilt: the tilt exceeds the rover's rated slope (the plan's) by more than this.
     tilt_margin_deg: float = 5.0
+    # ... for at least this long (s): shorter is a wheel over a rock, not a slope (stop_rules).
+    tilt_dwell_s: float = 1.0
     # Time limit: time_factor x the nominal drive (planned length at full speed) + extra.
     time_factor: float = 3.0
     time_extra_s: float = 60.0
@@ -82,7 +84,7 @@ class SimConfig:
         if not (self.control_every >= 1 and self.sensor_every >= 1 and self.ray_log_every >= 1
                 and self.scan_every_m >= 0 and self.scan_every_deg >= 0
                 and self.goal_tolerance_m > 0 and self.stuck_s > 0 and 0 < self.tip_deg < 180
-                and self.tilt_margin_deg >= 0
+                and self.tilt_margin_deg >= 0 and self.tilt_dwell_s >= 0
                 and self.time_factor > 0 and self.crop_margin_m >= 0 and self.corridor_m > 0
                 and self.tile_m >= 0 and self.tile_hysteresis_m >= 0
                 and 0 < self.hidden_d_m[0] <= self.hidden_d_m[1] and self.lz_clear_m >= 0

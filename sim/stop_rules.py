@@ -91,10 +91,14 @@ def tipped_over(tilt_rad: float, limit_rad: float, xy_m: tuple[float, float],
 
 
 def unsafe_tilt(tilt_rad: float, rated_rad: float, margin_rad: float,
-                xy_m: tuple[float, float], t_s: float) -> Verdict | None:
-    """Body tilt more than ``margin_rad`` over the rover's rated slope ``rated_rad``: the rover
-    is on ground it is not rated for (short of tipping over, which ``tipped_over`` judges)."""
-    if not tilt_rad > rated_rad + margin_rad:
+                xy_m: tuple[float, float], t_s: float, over_s: float = math.inf,
+                dwell_s: float = 0.0) -> Verdict | None:
+    """Body tilt more than ``margin_rad`` over the rover's rated slope ``rated_rad`` for longer
+    than ``dwell_s`` (``over_s``: how long it has been over): the rover stands on ground it is
+    not rated for. A rated slope is a quasi-static limit: a wheel riding over a rock tilts the
+    body for a moment without the rover being on such a slope, and a moment's tilt that could
+    tip it is ``tipped_over``'s to judge."""
+    if not tilt_rad > rated_rad + margin_rad or not over_s >= dwell_s:
         return None
     return Verdict("unsafe_tilt",
                    f"tilt {math.degrees(tilt_rad):.1f} deg, over the rated "

@@ -99,3 +99,26 @@ def test_unsafe_tilt_over_the_rated_slope_by_more_than_the_margin():
     # Apart from the tip-over: a 50 deg tilt is both, and the episode checks tipped_over first.
     assert sr.tipped_over(math.radians(50.0), math.radians(45.0), (0.0, 0.0), 1.0) is not None
     assert sr.unsafe_tilt(math.radians(50.0), rated, margin, (0.0, 0.0), 1.0) is not None
+
+
+def test_unsafe_tilt_needs_the_tilt_to_last():
+    """A rated slope is quasi-static: a wheel over a rock for a moment is not a slope."""
+    rated, margin = math.radians(20.0), math.radians(5.0)
+    tilt = math.radians(30.0)
+    assert sr.unsafe_tilt(tilt, rated, margin, (0.0, 0.0), 5.0, over_s=0.4, dwell_s=1.0) is None
+    v = sr.unsafe_tilt(tilt, rated, margin, (0.0, 0.0), 5.0, over_s=1.0, dwell_s=1.0)
+    assert v is not None and v.name == "unsafe_tilt"
+    # under the limit it never fires, however long
+    assert sr.unsafe_tilt(math.radians(24.0), rated, margin, (0.0, 0.0), 5.0, over_s=99.0,
+                          dwell_s=1.0) is None
+
+
+def test_longest_spell_over_the_unsafe_tilt():
+    import numpy as np
+
+    from sim.report import _longest_spell_s
+
+    dt = np.array([0.5, 0.5, 0.5, 0.5, 0.5, 0.5])
+    over = np.array([True, True, False, True, True, True])
+    assert _longest_spell_s(dt, over) == 1.5
+    assert _longest_spell_s(dt, np.zeros(6, bool)) == 0.0

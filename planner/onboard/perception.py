@@ -63,11 +63,11 @@ class Perception:
                  local_map: LocalMapConfig | None = None,
                  local_planner: LocalPlannerConfig | None = None,
                  start_xy_m: tuple[float, float] | None = None,
-                 steep_cost: float = 5.0) -> None:
+                 steep_cost: float = 5.0, prior_cost: np.ndarray | None = None) -> None:
         self.grid = grid
         self.mpp = float(grid.mpp)
         self.map = RoverMap(prior_obstacle, grid, inflate_m, keep_near_xy_m, keep_near_cost,
-                            keep_near_cap_m, soft_m, soft_cost)
+                            keep_near_cap_m, soft_m, soft_cost, prior_cost=prior_cost)
         self.planner = Replanner(self.map, goal_xy_m, escape_m, goal_slack_m)
         self.goals = GoalSites(grid, self.planner.goal_rc, goal_sites_xy_m)
         self.goal_retargets = 0

@@ -94,6 +94,16 @@ class HazardLayer:
         cost[self.lethal | self.veto] = np.inf
 
 
+def _terrain_extra(prior_cost: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
+    """Cost per metre above the base of a planner costmap (0 where blocked or absent)."""
+    if prior_cost is None:
+        return np.zeros(shape, dtype=np.float32)
+    c = np.asarray(prior_cost, dtype=np.float32)
+    if c.shape != tuple(shape):
+        raise InputError(f"rover map prior_cost: expected shape {tuple(shape)}, got {c.shape}")
+    return np.where(np.isfinite(c), np.maximum(c - 1.0, 0.0), 0.0).astype(np.float32)
+
+
 class RoverMap:
     """The rover's global costmap: prior C-space, keep-near bias and the local map's hazards
     (see the module doc). ``prior_obstacle``: bool ``(rows, cols)`` on ``frame`` (True =
@@ -107,7 +117,7 @@ class RoverMap:
     def __init__(self, prior_obstacle: np.ndarray, frame: GridFrame, inflate_m: float,
                  keep_near_xy_m: np.ndarray | None = None, keep_near_cost: float = 0.1,
                  keep_near_cap_m: float = 10.0, soft_m: float | None = None,
-                 soft_cost: float = 2.0) -> None:
+                 soft_cost: float = 2.0, prior_cost: np.ndarray | None = None) -> None:
         prior = np.asarray(prior_obstacle, dtype=bool)
         if prior.shape != tuple(frame.shape):
             raise InputError(f"rover map: expected shape {frame.shape}, got {prior.shape}")
@@ -126,6 +136,10 @@ class RoverMap:
         self.soft_cost = float(soft_cost)
         self.prior = prior
         self.prior_layer = ObstacleLayer(prior, name="prior C-space")
+        # The orbital terrain cost the plan was made on (its costmap less the base cost; its
+        # blocked cells are in the prior C-space): replans keep off the slopes it avoided.
+        self.terrain_layer = ArrayLayer(_terrain_extra(prior_cost, frame.shape), 1.0,
+                                        name="orbital terrain cost")
         self.keep_near_layer = ArrayLayer(
             route_bias(frame, keep_near_xy_m, keep_near_cost, keep_near_cap_m), 1.0,
             name="keep near the plan")
@@ -147,8 +161,8 @@ class RoverMap:
         self.vetoed = 0
 
     @property
-    def layers(self) -> tuple[ArrayLayer, ObstacleLayer, HazardLayer]:
-        return self.keep_near_layer, self.prior_layer, self.hazard_layer
+    def layers(self) -> tuple[ArrayLayer, ArrayLayer, ObstacleLayer, HazardLayer]:
+        return self.terrain_layer, self.keep_near_layer, self.prior_layer, self.hazard_layer
 
     def costmap(self) -> np.ndarray:
         """float32 cost per metre (a new array): the composition of ``layers``."""
@@ -157,7 +171,8 @@ class RoverMap:
     def cost_at(self, cells_rc: np.ndarray) -> np.ndarray:
         """Cost per metre of cells ``(k, 2)``, as ``costmap()`` has them (float32)."""
         r, c = cells_rc[:, 0], cells_rc[:, 1]
-        cost = (1.0 + self.keep_near_layer.values[r, c].astype(np.float64)
+        cost = (1.0 + self.terrain_layer.values[r, c].astype(np.float64)
+                + self.keep_near_layer.values[r, c].astype(np.float64)
                 + self.hazard_layer.extra[r, c].astype(np.float64)).astype(np.float32)
         cost[self.blocked[r, c]] = np.inf
         return cost

@@ -119,9 +119,12 @@ class ExperimentConfig:
 
 
 def paper_mission(**changes: Any) -> MissionConfig:
-    """The paper's planning problem: terrain layers off, goal = the nearest rim cell."""
-    return MissionConfig(terrain=TerrainConfig(source="none"), goal=GoalConfig(mode="nearest-rim"),
-                         **changes)
+    """The paper's planning problem: terrain layers off, goal = the nearest rim cell, plans
+    aimed 5 m over the requirement (as Table I was first measured)."""
+    base: dict[str, Any] = {"terrain": TerrainConfig(source="none"),
+                            "goal": GoalConfig(mode="nearest-rim"), "length_margin_m": 5.0}
+    base.update(changes)
+    return MissionConfig(**base)
 
 
 def small_config(**changes: Any) -> ExperimentConfig:
