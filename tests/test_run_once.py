@@ -68,7 +68,16 @@ def test_run_once_is_the_stages_by_hand(base):
     scene = generate_scene(small_source().params)
     image = render_orbital(scene, 30.0, 125.0)
     np.testing.assert_array_equal(run.image, image)
-    plan = plan_mission(image, 1.0, config_from_dict(MISSION), seed=0, sun_elevation_deg=30.0)
+    # The planner gets the image's sun (both angles, its metadata) and the scene's orbital DTM
+    # product, never the truth elevation.
+    from planner.core.illumination import Illumination
+    from planner.terrain import terrain_from_dem
+    from sim.scene.dtm import orbital_dtm
+
+    dtm = orbital_dtm(scene)
+    terrain = terrain_from_dem(dtm.elevation_m, dtm.frame.mpp, scene.frame, dtm.description)
+    cfg = config_from_dict(MISSION).replace(illumination=Illumination(30.0, 125.0))
+    plan = plan_mission(image, 1.0, cfg, seed=0, terrain=terrain)
     np.testing.assert_array_equal(run.plan.waypoints_m, plan.waypoints_m)
     assert run.plan.lz_rc == plan.lz_rc and run.plan.goal_rc == plan.goal_rc
     report = Mission(inputs_from_plan(plan, scene), hidden_rocks=1, seed=0).run().report
@@ -106,13 +115,24 @@ def test_a_given_result_skips_the_stages_that_made_it(base, tmp_path):
     assert out.replay == tmp_path / "plan.rrd" and out.replay.stat().st_size > 10_000
 
 
-def test_a_given_image(base):
+def test_a_given_image(base, tmp_path):
     run, _ = base
-    # With its truth scene: the same plan as the built-in source, and a drive on the scene.
-    src = GivenImage(run.image, 1.0, sun_elevation_deg=30.0, scene=run.scene)
+    # With its truth scene and the scene's orbital DTM as its --dem: the same plan as the
+    # built-in source (which plans on that DTM product), and a drive on the scene.
+    from sim.scene.dtm import orbital_dtm
+    from sim.scene.io import _write_tif
+
+    dem = _write_tif(tmp_path / "dtm.tif", orbital_dtm(run.scene).on_grid(run.scene.frame),
+                     run.scene.frame)
+    src = GivenImage(run.image, 1.0, sun_elevation_deg=30.0, sun_azimuth_deg=125.0,
+                     scene=run.scene, dem_path=str(dem))
     out = run_once(spec(source=src, sim=None))
     np.testing.assert_array_equal(out.plan.waypoints_m, run.plan.waypoints_m)
     assert out.plan.source == "array" and run.plan.source == "builtin"
+    # Without a DTM it is planned on photoclinometry, and says so.
+    pc = run_once(spec(source=GivenImage(run.image, 1.0, sun_elevation_deg=30.0,
+                                         sun_azimuth_deg=125.0, scene=run.scene), sim=None))
+    assert any("photoclinometry" in n for n in pc.plan.notes)
     # Without one, and with no DEM nor sun azimuth for photoclinometry: no terrain to drive.
     bare = GivenImage(run.image, 1.0, sun_elevation_deg=30.0)
     r = RunResult()
