@@ -33,6 +33,7 @@ import numpy as np
 
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
+from planner.orbital.dem import MAX_ABS_HEIGHT_M
 
 LUNAR_GRAVITY_M_S2 = 1.62
 TIMESTEP_S = 0.005
@@ -84,6 +85,12 @@ class TerrainPatch:
                              f"got shape {elev.shape}")
         if not np.all(np.isfinite(elev)):
             raise InputError("elevation: expected finite heights in metres, found NaN/inf")
+        # An impossible height (an untagged no-data 1e30) would set the hfield's vertical
+        # range and flatten the real relief into its float32 steps: never normalise by it.
+        wild = int(np.count_nonzero(np.abs(elev) > MAX_ABS_HEIGHT_M))
+        if wild:
+            raise InputError(f"elevation: {wild} cells beyond +-{MAX_ABS_HEIGHT_M / 1000:g} km "
+                             f"are not terrain (no-data?); expected heights in metres")
         if not (np.isfinite(self.mpp) and self.mpp > 0):
             raise InputError(f"mpp: expected a positive cell size in metres, got {self.mpp}")
         object.__setattr__(self, "elevation_m", np.ascontiguousarray(elev, dtype=np.float32))

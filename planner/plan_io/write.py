@@ -14,7 +14,9 @@ import numpy as np
 from planner.core.atomic import atomic_path, atomic_write_json
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
+from planner.core.georef import GeoRef
 from planner.plan import Plan
+from planner.products.geo import map_coordinates
 
 PLAN_SCHEMA = "rover-mission/plan"
 PLAN_SCHEMA_VERSION = 2
@@ -141,10 +143,13 @@ def _arrays(plan: Plan) -> dict[str, np.ndarray]:
 
 
 def save_plan(plan: Plan, folder: str | Path, provenance: dict | None = None, *,
-              overlay: bool = False, image: np.ndarray | None = None) -> dict[str, Path]:
+              overlay: bool = False, image: np.ndarray | None = None,
+              georef: GeoRef | None = None) -> dict[str, Path]:
     """Write the plan product into ``folder``: its rasters, ``plan_arrays.npz`` and, last,
     ``plan.json`` (with ``provenance``, what the plan was made from, when given). With
-    ``overlay`` also ``plan_overlay.png``, the plan drawn over ``image``. Atomic; returns the
+    ``overlay`` also ``plan_overlay.png``, the plan drawn over ``image``. ``map``: the LZ and
+    goal in the map coordinates of ``georef`` (site metres when None) and in longitude and
+    latitude where its CRS allows (``planner.products.map_coordinates``). Atomic; returns the
     paths by name."""
     if overlay and image is None:
         raise InputError("save_plan: the overlay needs the image the plan was made on")
@@ -164,6 +169,7 @@ def save_plan(plan: Plan, folder: str | Path, provenance: dict | None = None, *,
     doc = plan_document(plan)
     if provenance is not None:
         doc["provenance"] = provenance
+    doc["map"] = map_coordinates(plan, georef)
     doc["rasters"] = {name: {"file": fn, "meaning": f"{meaning}, same grid as the image"}
                       for name, (fn, meaning) in RASTERS.items()}
     doc["rover_map"] = doc["rasters"]["rover_map"]  # where the simulator looks for it
