@@ -1,70 +1,121 @@
-"""Read an orbital image (PNG, TIFF/GeoTIFF, JPEG2000; 8 or 16 bit grayscale) and its pixel scale;
-validate an image array (``check_image``); the one 8-bit conversion (``to_uint8``).
+"""Read an orbital image: any single-band 8- or 16-bit raster GDAL reads (GeoTIFF, ISIS3 cube,
+PDS3/PDS4 label, JPEG2000, PNG, ...), with its pixel scale, georeference and, where the label
+has them, its illumination angles; validate an image array (``check_image``); the one 8-bit
+conversion (``to_uint8``).
 
-The pixel scale comes from the GeoTIFF ``ModelPixelScaleTag`` where present, else from the
-caller (``--mpp``). Everything a user can get wrong raises ``InputError`` with one line naming
-the file and what is expected.
+The scale and the georeference come from the file (its geotransform and CRS, through rasterio);
+a file with none (a PNG) needs the caller's ``--mpp`` and gets site metres as map coordinates.
+A TIFF with only a ``ModelPixelScaleTag`` (no tiepoint, so no geotransform for GDAL) keeps its
+scale. The size is checked from the header, before any decoding, against a pixel limit set by
+the machine's memory (``pixel_limit``). Everything a user can get wrong raises ``InputError``
+with one line naming the file and what is expected.
 """
 
 from __future__ import annotations
 
-import struct
+import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from planner.core.errors import InputError
+from planner.core.georef import GeoRef
+from planner.core.illumination import Illumination
+from planner.core.label import illumination_from_tags
 
-MAX_PIXELS = 200_000_000  # ~14k x 14k: beyond this the grids (float32 + int64 buffers) exceed RAM
 MPP_RANGE = (0.01, 1000.0)  # metres per pixel accepted
 GEOTIFF_PIXEL_SCALE_TAG = 33550
 GEOTIFF_TIEPOINT_TAG = 33922
+# Peak memory of planning per image pixel (hazard detection's label and float32 grids, the
+# C-spaces, costmap and search buffers): `rover-mission plan` on the built-in 2560 x 2560
+# scene peaked at 1.29 GB resident, about 150 B/px over the interpreter's own ~0.3 GB.
+PLAN_BYTES_PER_PIXEL = 160
+MEMORY_SHARE = 0.8  # of the memory available when the limit is set: leave the rest to others
+_FALLBACK_MEMORY_B = 4 * 2**30  # when the machine does not say
 
-_PNG = (".png",)
-_TIFF = (".tif", ".tiff")
-_JP2 = (".jp2", ".j2k", ".jpx", ".jpf")
+
+def _available_memory_b() -> int:
+    """Memory this process may use: MemAvailable, bounded by a cgroup limit when one is set."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+                break
+    except OSError:
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            avail = _FALLBACK_MEMORY_B
+    try:
+        text = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if text.isdigit():
+            avail = min(avail, int(text))
+    except OSError:
+        pass
+    return int(avail)
+
+
+def pixel_limit(bytes_per_pixel: int = PLAN_BYTES_PER_PIXEL) -> int:
+    """The largest image (pixels) whose planning fits in this machine's memory now."""
+    return max(1, int(MEMORY_SHARE * _available_memory_b() / bytes_per_pixel))
+
+
+MAX_PIXELS = pixel_limit()  # set once at import; tests may lower it
+
+_GRAY_TYPES = ("uint8", "uint16")
+# A compressed single-file image holding over this many pixels per byte is a corrupt or
+# hostile header (orbital images compress a few times, never a thousand): refuse it before
+# the decoder allocates what the header declares, whatever memory the machine has.
+MAX_PIXELS_PER_BYTE = 1000
+_COMPRESSED_DRIVERS = ("JP2OpenJPEG", "PNG", "JPEG")
 
 
 @dataclass(frozen=True)
 class OrbitalImage:
-    """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north)."""
+    """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north).
+    ``georef``: the file's CRS and transform (None: no georeference in the file);
+    ``illumination``: the sun from the file's label, where it has one."""
 
     pixels: np.ndarray
     mpp: float
     source: str
-    mpp_from: str  # "geotiff" or "argument"
+    mpp_from: str  # "geotiff", another GDAL driver's name in lower case, or "argument"
+    georef: GeoRef | None = None
+    illumination: Illumination | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
         return int(self.pixels.shape[0]), int(self.pixels.shape[1])
 
+    @property
+    def map_georef(self) -> GeoRef:
+        """The file's georeference, or site metres (no CRS) for a file without one."""
+        return self.georef if self.georef is not None else GeoRef.site(self.shape, self.mpp)
 
-def _check_size(name: str, rows: int, cols: int) -> None:
+
+def _check_size(name: str, rows: int, cols: int, bands: int = 1) -> None:
     if rows == 0 or cols == 0:
         raise InputError(f"{name}: image is empty ({rows} x {cols} pixels)")
-    if rows * cols > MAX_PIXELS:
-        raise InputError(f"{name}: image of {cols} x {rows} pixels is over the limit of "
-                         f"{MAX_PIXELS:,} pixels; crop it to the site first")
-
-
-def _png_size(path: Path) -> tuple[int, int] | None:
-    head = path.read_bytes()[:24] if path.stat().st_size >= 24 else b""
-    if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
-        return None
-    cols, rows = struct.unpack(">II", head[16:24])
-    return rows, cols
+    if rows * cols * max(bands, 1) > MAX_PIXELS:
+        raise InputError(f"{name}: image of {cols} x {rows} pixels is over this machine's limit "
+                         f"of {MAX_PIXELS:,} pixels (its free memory); crop it to the site first")
 
 
 def _to_gray(name: str, arr: np.ndarray) -> np.ndarray:
-    """Accept 2-D arrays, and 3-D ones whose colour channels are all equal (gray stored as RGB)."""
-    if arr.ndim == 3 and arr.shape[2] in (1, 3, 4):
-        channels = arr[..., :3] if arr.shape[2] >= 3 else arr
-        if arr.shape[2] == 1 or (np.array_equal(channels[..., 0], channels[..., 1])
-                                 and np.array_equal(channels[..., 0], channels[..., 2])):
-            arr = channels[..., 0]
+    """Accept 2-D arrays, and 3-D ones (band, row, col) whose colour bands are all equal."""
+    if arr.ndim == 3:
+        if arr.shape[0] == 1:
+            arr = arr[0]
+        elif arr.shape[0] in (3, 4) and np.array_equal(arr[0], arr[1]) and np.array_equal(
+                arr[0], arr[2]):
+            arr = arr[0]
         else:
-            raise InputError(f"{name}: colour image ({arr.shape[2]} channels); expected a "
+            raise InputError(f"{name}: colour image ({arr.shape[0]} bands); expected a "
                              f"single-channel grayscale orbital image")
     if arr.ndim != 2:
         raise InputError(f"{name}: expected a 2-D grayscale image, got array shape {arr.shape}")
@@ -74,95 +125,136 @@ def _to_gray(name: str, arr: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _read_png(path: Path) -> np.ndarray:
-    import cv2
-
-    size = _png_size(path)
-    if size is None:
-        raise InputError(f"{path}: not a readable PNG file")
-    _check_size(str(path), *size)
-    arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if arr is None:
-        raise InputError(f"{path}: not a readable PNG file")
-    if arr.ndim == 3:  # OpenCV gives BGR(A); channel order does not matter for the gray test
-        arr = arr[..., [2, 1, 0, *range(3, arr.shape[2])]] if arr.shape[2] >= 3 else arr
-    return arr
-
-
-def _read_tiff(path: Path) -> tuple[np.ndarray, float | None]:
+def tiff_pixel_scale(path: Path) -> tuple[float, float] | None:
+    """``ModelPixelScaleTag`` (x, y) of a TIFF that has no geotransform for GDAL (a scale and
+    no tiepoint), or None."""
     import tifffile
 
     try:
         with tifffile.TiffFile(path) as tif:
-            page = tif.pages[0]
-            shape = page.shape
-            _check_size(str(path), int(shape[0]), int(shape[1]) if len(shape) > 1 else 0)
-            scale = page.tags.get(GEOTIFF_PIXEL_SCALE_TAG)
-            mpp = None
-            if scale is not None:
-                sx, sy = float(scale.value[0]), float(scale.value[1])
-                if abs(sx - sy) > 1e-6 * max(sx, sy):
-                    raise InputError(f"{path}: non-square pixels ({sx} x {sy}); expected equal "
-                                     f"x and y pixel scales")
-                mpp = sx
-            arr = page.asarray()
-    except InputError:
-        raise
-    except Exception as exc:  # tifffile raises many types for corrupt files
-        raise InputError(f"{path}: not a readable TIFF file ({type(exc).__name__})") from None
-    return arr, mpp
+            tag = tif.pages[0].tags.get(GEOTIFF_PIXEL_SCALE_TAG) if tif.pages else None
+            return None if tag is None else (float(tag.value[0]), float(tag.value[1]))
+    except Exception:  # not a TIFF after all: no tag
+        return None
 
 
-def _read_jp2(path: Path) -> np.ndarray:
-    import imagecodecs
+def georef_of(ds: object) -> GeoRef | None:
+    """The ``GeoRef`` of an open rasterio dataset, or None when GDAL found no geotransform."""
+    t = ds.transform
+    if t.is_identity and not ds.gcps[0]:
+        return None
+    crs = ds.crs
+    wkt = authority = None
+    if crs is not None:
+        wkt = crs.to_wkt()
+        auth = crs.to_authority()
+        authority = None if auth is None else f"{auth[0]}:{auth[1]}"
+    return GeoRef((t.a, t.b, t.c, t.d, t.e, t.f), wkt, authority)
+
+
+def georef_mpp(name: str, georef: GeoRef, crs: object) -> float:
+    """Metres per pixel of a north-up, square-pixel georeference in a projected CRS."""
+    if not georef.north_up:
+        raise InputError(f"{name}: the image is rotated or flipped in its map (transform "
+                         f"{georef.transform}); expected north up, rows running south")
+    sx, sy = georef.pixel_size
+    if abs(sx - sy) > 1e-6 * max(sx, sy):
+        raise InputError(f"{name}: non-square pixels ({sx:g} x {sy:g}); expected equal x and y "
+                         f"pixel scales")
+    if crs is not None and crs.is_geographic:
+        raise InputError(f"{name}: the CRS is geographic (pixels in degrees); expected a map "
+                         f"projection in metres: reproject the image first")
+    factor = 1.0
+    if crs is not None and crs.is_projected:
+        factor = float(crs.linear_units_factor[1])
+    return sx * factor
+
+
+def open_raster(path: Path, what: str):
+    """rasterio dataset of ``path``, or an ``InputError`` naming ``what`` is expected."""
+    import rasterio
+    from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
     try:
-        arr = imagecodecs.jpeg2k_decode(path.read_bytes())
-    except Exception as exc:
-        raise InputError(f"{path}: not a readable JPEG2000 file ({type(exc).__name__})") from None
-    return arr
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            return rasterio.open(path)
+    except RasterioIOError:
+        raise InputError(f"{path}: not a raster GDAL can read; expected {what}") from None
+
+
+def _expected() -> str:
+    return "a grayscale GeoTIFF, ISIS3 cube, PDS3/PDS4 image, JPEG2000 or PNG"
 
 
 def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
-    """Load a grayscale orbital image and its pixel scale in metres per pixel.
+    """Load a grayscale orbital image, its pixel scale in metres per pixel, its georeference
+    and its label's illumination.
 
-    ``mpp`` is required unless the file is a GeoTIFF with a pixel-scale tag; when both are
-    given they must agree (within 1 %), so a wrong scale is never applied silently.
+    ``mpp`` is required unless the file has a geotransform (or a GeoTIFF pixel scale); when
+    both are given they must agree (within 1 %), so a wrong scale is never applied silently.
     """
+    from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
     p = Path(path)
     name = str(p)
     if not p.exists():
-        raise InputError(f"{name}: no such file; expected a PNG, TIFF/GeoTIFF or JPEG2000 image")
+        raise InputError(f"{name}: no such file; expected {_expected()}")
     if not p.is_file():
-        raise InputError(f"{name}: not a file; expected a PNG, TIFF/GeoTIFF or JPEG2000 image")
+        raise InputError(f"{name}: not a file; expected {_expected()}")
     if mpp is not None and not (MPP_RANGE[0] <= mpp <= MPP_RANGE[1]):
         raise InputError(f"--mpp {mpp}: pixel scale must be between {MPP_RANGE[0]} and "
                          f"{MPP_RANGE[1]} metres per pixel")
-    suffix = p.suffix.lower()
-    tag_mpp = None
-    if suffix in _PNG:
-        arr = _read_png(p)
-    elif suffix in _TIFF:
-        arr, tag_mpp = _read_tiff(p)
-    elif suffix in _JP2:
-        arr = _read_jp2(p)
-    else:
-        raise InputError(f"{name}: unsupported file type {suffix!r}; expected .png, .tif/.tiff "
-                         f"or .jp2")
-    arr = _to_gray(name, np.asarray(arr))
-    _check_size(name, *arr.shape)
-    if tag_mpp is not None:
-        if not (MPP_RANGE[0] <= tag_mpp <= MPP_RANGE[1]):
-            raise InputError(f"{name}: GeoTIFF pixel scale {tag_mpp} m/px is out of range "
-                             f"{MPP_RANGE}; pass --mpp for a projected image in metres")
-        if mpp is not None and abs(mpp - tag_mpp) > 0.01 * tag_mpp:
-            raise InputError(f"--mpp {mpp} disagrees with the pixel scale {tag_mpp} m/px in "
+    ds = open_raster(p, _expected())
+    with ds, warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        # The header only: nothing is decoded before the size is known to fit.
+        _check_size(name, ds.height, ds.width, ds.count)
+        size_b = p.stat().st_size
+        if ds.driver in _COMPRESSED_DRIVERS and ds.height * ds.width > MAX_PIXELS_PER_BYTE * size_b:
+            raise InputError(f"{name}: header declares {ds.width} x {ds.height} pixels in "
+                             f"{size_b:,} bytes (over {MAX_PIXELS_PER_BYTE} pixels a byte); "
+                             f"expected an intact image file")
+        if ds.count not in (1, 3, 4):
+            raise InputError(f"{name}: {ds.count} bands; expected a single-band grayscale image")
+        dtype = ds.dtypes[0]
+        if dtype not in _GRAY_TYPES:
+            raise InputError(f"{name}: pixel type {dtype} not supported; expected 8- or 16-bit "
+                             f"unsigned integers")
+        georef = georef_of(ds)
+        driver = ds.driver
+        file_mpp = None
+        if georef is not None:
+            file_mpp = georef_mpp(name, georef, ds.crs)
+        elif driver == "GTiff":
+            scale = tiff_pixel_scale(p)
+            if scale is not None:
+                sx, sy = scale
+                if abs(sx - sy) > 1e-6 * max(sx, sy):
+                    raise InputError(f"{name}: non-square pixels ({sx} x {sy}); expected equal "
+                                     f"x and y pixel scales")
+                file_mpp = sx
+        sun = illumination_from_tags(ds, name, map_projected=georef is not None
+                                     and ds.crs is not None)
+        try:
+            arr = ds.read()
+        except (RasterioError, MemoryError) as exc:
+            raise InputError(f"{name}: could not decode the pixels ({type(exc).__name__}); "
+                             f"expected {_expected()}") from None
+    arr = _to_gray(name, arr)
+    mpp_from = "geotiff" if driver == "GTiff" else driver.lower()
+    if file_mpp is not None:
+        if not (MPP_RANGE[0] <= file_mpp <= MPP_RANGE[1]):
+            raise InputError(f"{name}: pixel scale {file_mpp:g} m/px in the file is out of "
+                             f"range {MPP_RANGE}; pass --mpp for a projected image in metres")
+        if mpp is not None and abs(mpp - file_mpp) > 0.01 * file_mpp:
+            raise InputError(f"--mpp {mpp} disagrees with the pixel scale {file_mpp:g} m/px in "
                              f"{name}; drop --mpp or correct the file")
-        return OrbitalImage(arr, float(tag_mpp), name, "geotiff")
+        return OrbitalImage(arr, float(file_mpp), name, mpp_from, georef, sun)
     if mpp is None:
         raise InputError(f"{name}: no pixel scale in the file; give it with --mpp M "
                          f"(metres per pixel)")
-    return OrbitalImage(arr, float(mpp), name, "argument")
+    return OrbitalImage(arr, float(mpp), name, "argument", None, sun)
 
 
 def check_image(image: np.ndarray, mpp: float, name: str = "image") -> np.ndarray:
