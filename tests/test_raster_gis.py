@@ -51,8 +51,13 @@ def test_jp2_header_refused_before_decoding(tmp_path):
         f"    load_image({str(p)!r}, mpp=1.0); msg = None\n"
         "except InputError as e:\n"
         "    msg = str(e)\n"
-        "print(json.dumps({'msg': msg, 's': time.perf_counter() - t0,\n"
-        "    'rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))\n")
+        "s = time.perf_counter() - t0\n"
+        "try:  # this program's own peak (getrusage would count the parent's before exec)\n"
+        "    hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')]\n"
+        "    rss = int(hwm[0].split()[1]) / 1024\n"
+        "except OSError:\n"
+        "    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+        "print(json.dumps({'msg': msg, 's': s, 'rss_mb': rss}))\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          timeout=120, check=True)
     r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -222,7 +227,7 @@ def test_impossible_heights_are_nodata(tmp_path, bad):
     assert np.abs(dem.elevation_m - z).max() < 3.0  # filled from the plane around it
     said = []
     load_dem(p, (80, 80), 1.0, log=said.append)
-    assert said == [dem.note]
+    assert said == [f"--dem {p}: {dem.note}"]
 
 
 def test_arena_refuses_impossible_heights():

@@ -54,7 +54,8 @@ _EXPECTED = "expected a GeoTIFF elevation model (float32/float64/int16 metres)"
 class DemGrid:
     """A DEM on the image grid: ``elevation_m`` float32 metres (holes filled), ``mpp`` [m/px];
     ``nodata_cells`` and ``impossible_cells`` counted on the DEM's own grid; ``resampled``
-    when its posts differed from the image's; ``note``: one line saying what was done."""
+    when its posts differed from the image's; ``note``: one line saying what was done to it
+    (empty when it was used as it is)."""
 
     elevation_m: np.ndarray
     mpp: float
@@ -228,9 +229,10 @@ def read_dem(path: str | Path, expected_shape: tuple[int, int], expected_mpp: fl
                    "(no-data or outside the DEM)")
     z = _fill_missing(np.where(missing, 0.0, z).astype(np.float32), missing)
     resampled = z.shape != raw.z.shape or not _same(raw.mpp, expected_mpp)
-    parts = [f"DEM {p.name}: {raw.z.shape[1]} x {raw.z.shape[0]} at {raw.mpp:g} m/px"]
+    parts = []
     if resampled:
-        parts.append(f"resampled onto the image's {cols} x {rows} at {expected_mpp:g} m/px")
+        parts.append(f"{raw.z.shape[1]} x {raw.z.shape[0]} at {raw.mpp:g} m/px resampled "
+                     f"onto the image's {cols} x {rows} at {expected_mpp:g} m/px")
     if raw.nodata_cells:
         parts.append(f"{raw.nodata_cells} no-data cells filled")
     if raw.impossible_cells:
@@ -258,24 +260,25 @@ def load_dem(path: str | Path, expected_shape: tuple[int, int], expected_mpp: fl
              log: Callable[[str], None] | None = None) -> tuple[np.ndarray, float]:
     """``(elevation_m, mpp)`` of ``read_dem``: float32 ``expected_shape`` metres on the image
     grid, holes filled, and its pixel scale ``expected_mpp``. ``log`` gets the one-line note
-    (what was resampled, what was no-data)."""
+    (what was resampled, what was no-data) when there is one."""
     dem = read_dem(path, expected_shape, expected_mpp, georef)
-    if log is not None:
-        log(dem.note)
+    if log is not None and dem.note:
+        log(f"--dem {path}: {dem.note}")
     return dem.elevation_m, dem.mpp
 
 
 def describe_source(kind: str, path: str | Path | None = None,
                     sun_elevation_deg: float | None = None,
-                    sun_azimuth_deg: float | None = None) -> str:
-    """The run report's terrain line: ``"scene truth elevation"``, ``"dem: <path>"`` or
-    ``"photoclinometry (sun el X deg, az Y deg)"``; ``kind`` is one of ``SOURCE_KINDS``."""
+                    sun_azimuth_deg: float | None = None, note: str = "") -> str:
+    """The run report's terrain line: ``"scene truth elevation"``, ``"dem: <path>"`` (then
+    `` (<note>)``, what ``read_dem`` did to it, when given) or ``"photoclinometry (sun el X
+    deg, az Y deg)"``; ``kind`` is one of ``SOURCE_KINDS``."""
     if kind == "scene":
         return SCENE_TERRAIN
     if kind == "dem":
         if path is None:
             raise ValueError("describe_source('dem') needs the DEM path")
-        return f"dem: {path}"
+        return f"dem: {path}" + (f" ({note})" if note else "")
     if kind == "photoclinometry":
         if sun_elevation_deg is None or sun_azimuth_deg is None:
             raise ValueError("describe_source('photoclinometry') needs the sun elevation and "

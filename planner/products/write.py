@@ -96,14 +96,33 @@ def hazard_features(hazards: HazardMap, georef: GeoRef) -> tuple[list[bytes],
                                       for o in owners], dtype=object)}
 
 
+def _atomic_gpkg(path: str | Path, fill: Callable[[Path], None]) -> Path:
+    """Write a GeoPackage by ``fill(tmp)`` in a private folder beside ``path``, then rename it
+    onto ``path`` (GDAL opens an existing file to add layers: no empty temp file for it)."""
+    target = Path(path)
+    tmpdir = Path(tempfile.mkdtemp(prefix=f".{target.stem}.", dir=target.parent))
+    try:
+        tmp = tmpdir / target.name
+        fill(tmp)
+        os.replace(tmp, target)
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+    return target
+
+
+def write_hazards_gpkg(path: str | Path, hazards: HazardMap, georef: GeoRef) -> Path:
+    """The hazard polygons alone (layer ``hazards``) as a GeoPackage, atomically."""
+    geoms, fields = hazard_features(hazards, georef)
+    return _atomic_gpkg(path, lambda tmp: _layer(tmp, "hazards", geoms, fields, "Polygon",
+                                                 georef.crs_wkt))
+
+
 def write_gpkg(path: str | Path, plan: Plan, georef: GeoRef,
                track_xy_m: np.ndarray | None = None) -> Path:
     """The plan's vector layers in one GeoPackage (``LAYERS``; ``track`` only with a drive),
     in the image's map coordinates and CRS, atomically."""
-    target = Path(path)
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".{target.stem}.", dir=target.parent))
-    tmp = tmpdir / target.name
-    try:
+
+    def fill(tmp: Path) -> None:
         crs = georef.crs_wkt
         geoms, fields = hazard_features(plan.hazards, georef)
         _layer(tmp, "hazards", geoms, fields, "Polygon", crs)
@@ -126,10 +145,8 @@ def write_gpkg(path: str | Path, plan: Plan, georef: GeoRef,
             track = site_to_map(georef, plan.frame, np.asarray(track_xy_m)[:, :2])
             _layer(tmp, "track", [wkb_linestring(track)],
                    {"points": np.array([len(track)], np.int32)}, "LineString", crs)
-        os.replace(tmp, target)
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
-    return target
+
+    return _atomic_gpkg(path, fill)
 
 
 def route_geojson(plan: Plan, georef: GeoRef) -> dict[str, Any]:

@@ -2,11 +2,13 @@
 
 Writes ``hazards.geojson`` (a FeatureCollection, one Polygon per hazard in pixel coordinates
 ``(col, row)``, vertices at the centres of the region's boundary cells) and ``hazard_mask.png``
-(255 = hazard), both atomically. 8-bit images go to MSER as they are; 16-bit images are mapped
-to 8 bits linearly from their 0.5 to their 99.5 percentile (robust to hot and dead pixels),
-compressing only, never spreading fewer than 256 used levels apart (see
-``planner.core.raster.to_uint8``). With the image's sun (``--sun-elevation``, ``--sun-azimuth``,
-from its metadata), detection keeps only features whose shading implies a steep wall.
+(255 = hazard), both atomically; and for a GIS, ``hazard_mask.tif`` and ``hazards.gpkg`` in the
+image's CRS and map coordinates (site metres for an image without georeference). 8-bit
+images go to MSER as they are; 16-bit images are mapped to 8 bits linearly from their 0.5 to
+their 99.5 percentile (robust to hot and dead pixels), compressing only, never spreading fewer
+than 256 used levels apart (see ``planner.core.raster.to_uint8``). With the image's sun
+(``--sun-elevation``, ``--sun-azimuth``, from its metadata or its PDS/ISIS label), detection
+keeps only features whose shading implies a steep wall.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ if TYPE_CHECKING:
 
 def register(sub: Any) -> None:
     p = sub.add_parser("hazards", help=COMMANDS["hazards"], description=__doc__)
-    p.add_argument("image", help="orbital image (PNG, GeoTIFF, JPEG2000; 8 or 16 bit)")
+    p.add_argument("image", help="orbital image, 8 or 16 bit: any raster GDAL reads (GeoTIFF, "
+                   "ISIS3 cube, PDS3, JPEG2000, PNG)")
     p.add_argument("--mpp", type=positive_float,
                    help="metres per pixel (required unless the image is a GeoTIFF with a scale)")
     p.add_argument("--min-diameter", type=positive_float, default=HazardParams.min_diameter_m,
@@ -100,6 +103,11 @@ def main(args: Any) -> int:
 
     sun = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
     img = load_image(args.image, args.mpp)
+    if img.illumination is not None:  # the label's sun where no option overrides it
+        lab = img.illumination
+        sun = Illumination(lab.sun_elevation_deg if args.sun_elevation is None
+                           else sun.sun_elevation_deg,
+                           lab.sun_azimuth_deg if args.sun_azimuth is None else sun.sun_azimuth_deg)
     params = HazardParams(min_diameter_m=args.min_diameter, max_diameter_m=args.max_diameter,
                           sun_elevation_deg=sun.sun_elevation_deg,
                           sun_azimuth_deg=sun.sun_azimuth_deg)
@@ -112,6 +120,11 @@ def main(args: Any) -> int:
     mask_path = out / "hazard_mask.png"
     atomic_write_json(gj_path, geojson(hm), indent=None)
     _write_png(mask_path, hm.occupancy)
+    from planner.products.write import GEOTIFFS, write_hazards_gpkg, write_mask_geotiff
+
+    tif_path = write_mask_geotiff(out / GEOTIFFS["hazard_mask"][0], hm.occupancy,
+                                  img.map_georef, GEOTIFFS["hazard_mask"][1])
+    gpkg_path = write_hazards_gpkg(out / "hazards.gpkg", hm, img.map_georef)
     c = hm.counts
     sun = "unknown" if hm.sun_azimuth_deg is None else f"{hm.sun_azimuth_deg:.0f} deg"
     say(f"  {c['total']} hazards in {dt:.2f} s: {c['crater']} crater, {c['rock']} rock, "
@@ -120,4 +133,6 @@ def main(args: Any) -> int:
     say(f"  occupancy {100.0 * hm.occupancy.mean():.2f} % of the image")
     say(f"  wrote {gj_path}")
     say(f"  wrote {mask_path}")
+    crs = img.map_georef.authority or ("its CRS" if img.map_georef.has_crs else "site metres")
+    say(f"  wrote {tif_path} and {gpkg_path} ({crs})")
     return 0

@@ -24,10 +24,11 @@ OBJECTIVE_CHOICES = ("at-least", "deviation")
 
 
 def add_plan_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("image", nargs="?", help="orbital image (PNG, GeoTIFF, JPEG2000); "
-                   "omit to plan on the built-in default scene")
+    p.add_argument("image", nargs="?", help="orbital image: any grayscale raster GDAL reads "
+                   "(GeoTIFF, ISIS3 .cub, PDS3 .IMG/.LBL, JPEG2000, PNG); omit to plan on the "
+                   "built-in default scene")
     p.add_argument("--mpp", type=positive_float, help="metres per pixel (required unless the "
-                   "image is a GeoTIFF with a pixel scale)")
+                   "file has a georeference or a GeoTIFF pixel scale)")
     p.add_argument("--pit-center", metavar="X,Y", help="pit centre in pixels (col,row); default: "
                    "found automatically near the image centre")
     p.add_argument("--pit-center-m", metavar="X,Y", help="pit centre in site metres (x east, "
@@ -49,6 +50,8 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
+    p.add_argument("--no-products", action="store_true", help="do not write the GIS products "
+                   "(hazard_mask/rover_cspace/lander_cspace.tif, plan.gpkg, route.geojson)")
 
 
 def register(sub: Any) -> None:
@@ -92,12 +95,15 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
             "seed": args.scene_seed, "sun_elevation_deg": elev, "sun_azimuth_deg": az}}
     else:
         img = load_image(args.image, args.mpp)
-        sun = Illumination(args.sun_elevation, args.sun_azimuth)
+        label = img.illumination or Illumination()  # the file's label, where it has one
+        sun = Illumination(label.sun_elevation_deg if args.sun_elevation is None
+                           else args.sun_elevation,
+                           label.sun_azimuth_deg if args.sun_azimuth is None else args.sun_azimuth)
         if sun.known:
             cfg = cfg.replace(illumination=sun)
         source = GivenImage(img.pixels, img.mpp, sun_elevation_deg=sun.sun_elevation_deg,
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
-                            dem_path=getattr(args, "dem", None))
+                            dem_path=getattr(args, "dem", None), georef=img.georef)
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
         provenance = {"image": {"path": str(Path(args.image).resolve()), "mpp": img.mpp,
                                 "mpp_from": img.mpp_from}}
@@ -108,13 +114,16 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     return RunSpec(source, cfg, args.seed, centre, sim), provenance
 
 
-def write_plan(result: RunResult, provenance: dict[str, Any], out: Path) -> str:
-    """Save the plan product into ``out`` (plan.json last), print where each file went, and
-    return the plan's recording id (its replays share it)."""
+def write_plan(result: RunResult, provenance: dict[str, Any], out: Path,
+               georef: Any = None) -> str:
+    """Save the plan product into ``out`` (plan.json last, with the LZ and goal in the map
+    coordinates of ``georef``, the image's), print where each file went, and return the plan's
+    recording id (its replays share it)."""
     from planner.plan_io import PLAN_FILE, save_plan
     from sim.replay_data import plan_recording_id
 
-    paths = save_plan(result.plan, out, provenance, overlay=True, image=result.image)
+    paths = save_plan(result.plan, out, provenance, overlay=True, image=result.image,
+                      georef=georef)
     for name, path in paths.items():
         say(f"{name:>12}: {path}")
     return plan_recording_id(json.loads((out / PLAN_FILE).read_text(encoding="utf-8")))
@@ -140,9 +149,10 @@ def main(args: argparse.Namespace) -> int:
     out = run_dir(args.out, "plan")
     say(f"planning: optimizer {spec.mission.optimizer}, objective {spec.mission.objective}, "
         f"requirement {spec.mission.requirement_m:g} m")
-    result = run_once(spec, log=say, progress=True)
+    result = run_once(spec, log=say, progress=True,
+                      products_to=None if args.no_products else out)
     say(result.plan.summary())
-    rec_id = write_plan(result, provenance, out)
+    rec_id = write_plan(result, provenance, out, getattr(spec.source, "georef", None))
     if not args.no_replay:
         write_replay(out / "mission.rrd", result, rec_id)
     return 0

@@ -35,13 +35,15 @@ def main(args: argparse.Namespace) -> int:
     def on_stage(name: str, r: RunResult) -> None:
         if name == "plan":  # the plan is on disk before the drive starts
             say(r.plan.summary())
-            saved["recording_id"] = write_plan(r, provenance, out)
+            saved["recording_id"] = write_plan(r, provenance, out,
+                                               getattr(spec.source, "georef", None))
         elif name == "setup":
             say(f"simulation: {len(r.inputs.waypoints_m)} waypoints, "
                 f"{r.inputs.planned_length_m:.1f} m planned, {spec.sim.hidden_rocks} hidden "
                 f"rocks on the route (seed {spec.sim.seed}); terrain: {r.inputs.terrain_source}")
 
-    result = run_once(spec, log=say, progress=True, on_stage=on_stage)
+    result = run_once(spec, log=say, progress=True, on_stage=on_stage,
+                      products_to=None if args.no_products else out)
     code = write_results(result, out)
     if not args.no_replay:
         write_replay(out / "mission.rrd", result, saved["recording_id"])

@@ -96,7 +96,8 @@ def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
         img = load_image(prov["image"]["path"], prov["image"].get("mpp"))
         r.image = img.pixels
         r.inputs = inputs_from_terrain(plan, *_terrain(plan, img.pixels, dem,
-                                                       sun_elevation_deg, sun_azimuth_deg))
+                                                       sun_elevation_deg, sun_azimuth_deg,
+                                                       img.georef))
         say(f"terrain: {r.inputs.terrain_source}")
         return r
     else:
@@ -106,16 +107,16 @@ def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
 
 
 def _terrain(plan: Plan, image: Any, dem: str | None, sun_elevation_deg: float | None,
-             sun_azimuth_deg: float | None) -> tuple[Any, str]:
+             sun_azimuth_deg: float | None, georef: Any = None) -> tuple[Any, str]:
     """Terrain for a plan on a real image: the DEM when given, else photoclinometry under the
     sun given here or recorded in the plan."""
-    from planner.orbital.dem import describe_source, load_dem
+    from planner.orbital.dem import describe_source, read_dem
     from planner.orbital.photoclinometry import photoclinometry
 
     mpp = plan.frame.mpp
     if dem is not None:
-        elev, _ = load_dem(dem, image.shape[:2], mpp)
-        return elev, describe_source("dem", path=dem)
+        grid = read_dem(dem, image.shape[:2], mpp, georef)
+        return grid.elevation_m, describe_source("dem", path=dem, note=grid.note)
     sun = plan.config.illumination
     elev_deg = sun_elevation_deg if sun_elevation_deg is not None else sun.sun_elevation_deg
     az_deg = sun_azimuth_deg if sun_azimuth_deg is not None else sun.sun_azimuth_deg

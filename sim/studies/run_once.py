@@ -39,6 +39,7 @@ from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 
 if TYPE_CHECKING:  # the heavy modules load when a stage runs, not on import
+    from planner.core.georef import GeoRef
     from planner.mission import Plan
     from sim.episode import MissionInputs, MissionResult, SimConfig, SimReport
     from sim.scene import Scene, SceneParams
@@ -79,6 +80,7 @@ class GivenImage:
     source: str = "array"
     scene: Scene | None = None
     dem_path: str | None = None
+    georef: GeoRef | None = None  # the file's CRS and transform (planner.core.georef)
 
 
 @dataclass(frozen=True)
@@ -220,13 +222,13 @@ def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
 
 def _terrain(src: GivenImage, r: RunResult) -> tuple[np.ndarray, str]:
     """Terrain for a plan on an image with no truth scene: the DEM, else photoclinometry."""
-    from planner.orbital.dem import describe_source, load_dem
+    from planner.orbital.dem import describe_source, read_dem
     from planner.orbital.photoclinometry import photoclinometry
 
     image = np.asarray(r.image)
     if src.dem_path is not None:
-        elev, _ = load_dem(src.dem_path, image.shape[:2], float(src.mpp))
-        return elev, describe_source("dem", path=src.dem_path)
+        dem = read_dem(src.dem_path, image.shape[:2], float(src.mpp), src.georef)
+        return dem.elevation_m, describe_source("dem", path=src.dem_path, note=dem.note)
     if src.sun_elevation_deg is None or src.sun_azimuth_deg is None:
         raise InputError("a run on an image with no truth scene needs terrain: a DEM, or the "
                          "sun elevation and azimuth of the image for photoclinometry")
@@ -281,13 +283,15 @@ def _hook(on_stage: StageHook | None, name: str, r: RunResult) -> None:
 
 def run_once(spec: RunSpec, result: RunResult | None = None, *,
              log: Callable[[str], None] | None = None, progress: bool = False,
-             on_stage: StageHook | None = None, replay_to: str | Path | None = None
-             ) -> RunResult:
+             on_stage: StageHook | None = None, replay_to: str | Path | None = None,
+             products_to: str | Path | None = None) -> RunResult:
     """Run ``spec``'s stages (see the module doc) into ``result`` (a new one if None).
 
     ``log``: stage lines, the planner's and the drive's progress messages; ``progress``: the
     planner's progress bars. ``replay_to``: write the rerun replay (``.rrd``) there at the end
-    (the plan, and the drive if there was one). Raises what a stage raises (``InputError`` when
+    (the plan, and the drive if there was one). ``products_to``: write the GIS products there
+    (``planner.products.write_products``: GeoTIFFs, plan.gpkg with the driven track,
+    route.geojson, in the image's CRS). Raises what a stage raises (``InputError`` when
     no plan can be made, saying why); ``result`` then holds what was done."""
     r = result if result is not None else RunResult()
     _scene_stage(spec, r, log)
@@ -303,6 +307,12 @@ def run_once(spec: RunSpec, result: RunResult | None = None, *,
         t0 = time.perf_counter()
         r.replay = record_replay(r, replay_to)
         r.timings_s["replay_s"] = time.perf_counter() - t0
+    if products_to is not None:
+        from planner.products import write_products
+
+        track = None if r.mission is None else np.column_stack(
+            [r.mission.steps.x_m, r.mission.steps.y_m])
+        write_products(products_to, r.plan, getattr(spec.source, "georef", None), track, log=log)
     r.stage = "done"
     return r
 
