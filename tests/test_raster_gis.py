@@ -254,3 +254,26 @@ def test_bad_files_one_line(tmp_path):
     with pytest.raises(InputError, match="geographic"):
         load_image(rot)
     assert time.perf_counter() - t0 < 5.0
+
+
+@pytest.mark.parametrize("fmt", ["png", "tif", "jp2"])
+def test_truncated_files_refused(tmp_path, fmt):
+    """Half a file: GDAL would zero-fill a truncated PNG silently; every format is refused."""
+    import cv2
+    import imagecodecs
+    import tifffile
+
+    a = (np.random.default_rng(0).random((300, 300)) * 255).astype(np.uint8)
+    whole = tmp_path / f"whole.{fmt}"
+    if fmt == "png":
+        cv2.imwrite(str(whole), a)
+    elif fmt == "tif":
+        tifffile.imwrite(whole, a, compression="zlib")
+    else:
+        whole.write_bytes(imagecodecs.jpeg2k_encode(a, level=0))
+    np.testing.assert_array_equal(load_image(whole, mpp=1.0).pixels, a)
+    cut = tmp_path / f"cut.{fmt}"
+    cut.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    with pytest.raises(InputError) as err:
+        load_image(cut, mpp=1.0)
+    assert str(cut) in str(err.value) and "\n" not in str(err.value)

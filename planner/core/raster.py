@@ -14,6 +14,7 @@ with one line naming the file and what is expected.
 from __future__ import annotations
 
 import os
+import struct
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -125,6 +126,26 @@ def _to_gray(name: str, arr: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def _png_complete(path: Path) -> bool:
+    """True when the PNG's chunks run whole up to ``IEND`` (GDAL zero-fills a truncated PNG
+    without a word). Reads only the 8-byte chunk headers."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        if fh.read(8) != b"\x89PNG\r\n\x1a\n":
+            return False
+        pos = 8
+        while pos + 12 <= size:
+            fh.seek(pos)
+            head = fh.read(8)
+            length, kind = struct.unpack(">I4s", head)
+            pos += 12 + length  # length, type, data, CRC
+            if pos > size:
+                return False
+            if kind == b"IEND":
+                return True
+    return False
+
+
 def tiff_pixel_scale(path: Path) -> tuple[float, float] | None:
     """``ModelPixelScaleTag`` (x, y) of a TIFF that has no geotransform for GDAL (a scale and
     no tiepoint), or None."""
@@ -215,6 +236,9 @@ def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
             raise InputError(f"{name}: header declares {ds.width} x {ds.height} pixels in "
                              f"{size_b:,} bytes (over {MAX_PIXELS_PER_BYTE} pixels a byte); "
                              f"expected an intact image file")
+        if ds.driver == "PNG" and not _png_complete(p):
+            raise InputError(f"{name}: PNG is truncated or corrupt (its chunks do not run whole "
+                             f"to IEND); expected an intact image file")
         if ds.count not in (1, 3, 4):
             raise InputError(f"{name}: {ds.count} bands; expected a single-band grayscale image")
         dtype = ds.dtypes[0]
