@@ -9,14 +9,19 @@ A TIFF with only a ``ModelPixelScaleTag`` (no tiepoint, so no geotransform for G
 scale. The size is checked from the header, before any decoding, against a pixel limit set by
 the machine's memory (``pixel_limit``). Everything a user can get wrong raises ``InputError``
 with one line naming the file and what is expected.
+
+The image's sun comes from its label (PDS3/ISIS3, ``planner.core.label``) and from a sidecar
+JSON beside it when there is one (``IMAGE.json`` for ``IMAGE.png``, or ``IMAGE.png.json``; see
+``read_sidecar``), an angle of the sidecar over the label's.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import struct
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -80,14 +85,16 @@ _COMPRESSED_DRIVERS = ("JP2OpenJPEG", "PNG", "JPEG")
 class OrbitalImage:
     """A grayscale orbital image. ``pixels`` is 2-D uint8 or uint16, row 0 at the top (north).
     ``georef``: the file's CRS and transform (None: no georeference in the file);
-    ``illumination``: the sun from the file's label, where it has one."""
+    ``illumination``: the sun of the image's label and sidecar (unknown angles None);
+    ``metadata`` names the sidecar it came from (None: no sidecar)."""
 
     pixels: np.ndarray
     mpp: float
     source: str
     mpp_from: str  # "geotiff", another GDAL driver's name in lower case, or "argument"
     georef: GeoRef | None = None
-    illumination: Illumination | None = None
+    illumination: Illumination = field(default_factory=Illumination)
+    metadata: str | None = None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -266,6 +273,15 @@ def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
             raise InputError(f"{name}: could not decode the pixels ({type(exc).__name__}); "
                              f"expected {_expected()}") from None
     arr = _to_gray(name, arr)
+    sidecar = sidecar_path(p)
+    if sidecar is not None:
+        side = read_sidecar(sidecar)
+        base = sun or Illumination()
+        sun = Illumination(
+            base.sun_elevation_deg if side.sun_elevation_deg is None else side.sun_elevation_deg,
+            base.sun_azimuth_deg if side.sun_azimuth_deg is None else side.sun_azimuth_deg)
+    sun = sun or Illumination()
+    meta = None if sidecar is None else str(sidecar)
     mpp_from = "geotiff" if driver == "GTiff" else driver.lower()
     if file_mpp is not None:
         if not (MPP_RANGE[0] <= file_mpp <= MPP_RANGE[1]):
@@ -274,11 +290,42 @@ def load_image(path: str | Path, mpp: float | None = None) -> OrbitalImage:
         if mpp is not None and abs(mpp - file_mpp) > 0.01 * file_mpp:
             raise InputError(f"--mpp {mpp} disagrees with the pixel scale {file_mpp:g} m/px in "
                              f"{name}; drop --mpp or correct the file")
-        return OrbitalImage(arr, float(file_mpp), name, mpp_from, georef, sun)
+        return OrbitalImage(arr, float(file_mpp), name, mpp_from, georef, sun, meta)
     if mpp is None:
         raise InputError(f"{name}: no pixel scale in the file; give it with --mpp M "
                          f"(metres per pixel)")
-    return OrbitalImage(arr, float(mpp), name, "argument", None, sun)
+    return OrbitalImage(arr, float(mpp), name, "argument", None, sun, meta)
+
+
+SIDECAR_KEYS = ("sun_elevation_deg", "sun_azimuth_deg")
+
+
+def sidecar_path(image_path: str | Path) -> Path | None:
+    """The metadata sidecar of an image: ``IMAGE.json`` beside ``IMAGE.png`` (any image
+    suffix), else ``IMAGE.png.json``; None when neither exists."""
+    p = Path(image_path)
+    for cand in (p.with_suffix(".json"), p.with_name(p.name + ".json")):
+        if cand != p and cand.is_file():
+            return cand
+    return None
+
+
+def read_sidecar(path: str | Path) -> Illumination:
+    """The sun of an image's sidecar JSON: an object with ``sun_elevation_deg`` (90 minus the
+    label's incidence angle) and ``sun_azimuth_deg`` (clockwise from image up, toward the
+    sun), either optional; other keys are the caller's and ignored."""
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{p}: not a readable JSON sidecar ({type(exc).__name__}); expected "
+                         f"an object with {' and/or '.join(SIDECAR_KEYS)}") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{p}: expected a JSON object with {' and/or '.join(SIDECAR_KEYS)}")
+    try:
+        return Illumination(doc.get("sun_elevation_deg"), doc.get("sun_azimuth_deg"))
+    except InputError as exc:
+        raise InputError(f"{p}: {str(exc).removeprefix('illumination: ')}") from None
 
 
 def check_image(image: np.ndarray, mpp: float, name: str = "image") -> np.ndarray:

@@ -192,15 +192,30 @@ def _on_georef(p: Path, raw: _Raw, georef: GeoRef, shape: tuple[int, int],
 def _on_shape(p: Path, z: np.ndarray, dem_mpp: float, rows: int, cols: int,
               mpp: float) -> np.ndarray:
     """The DEM on an image grid with no georeference: same grid, or same extent (resized)."""
+    out = fit_to_grid(z, dem_mpp, (rows, cols), mpp)
+    if out is None:
+        raise _dem_error(p, f"{z.shape[1]} x {z.shape[0]} at {dem_mpp:g} m/px does not cover "
+                            f"the image's {cols} x {rows} at {mpp:g} m/px; give a "
+                            f"co-registered DEM")
+    return out
+
+
+def fit_to_grid(z: np.ndarray, dem_mpp: float, shape: tuple[int, int],
+                mpp: float) -> np.ndarray | None:
+    """An elevation grid ``z`` at ``dem_mpp`` [m/px] on the image grid ``shape`` at ``mpp``:
+    as is when shape and scale agree (within 1 %), resampled when only the extents agree
+    (bilinear when enlarging, area-averaged when shrinking, so no aliasing); None when the
+    extents differ. Returns float32 C-contiguous."""
+    rows, cols = int(shape[0]), int(shape[1])
     drows, dcols = z.shape
     if (drows, dcols) == (rows, cols) and _same(dem_mpp, mpp):
-        return z
+        return np.ascontiguousarray(z, dtype=np.float32)
     if _same(dcols * dem_mpp, cols * mpp) and _same(drows * dem_mpp, rows * mpp):
         shrink = dcols > cols or drows > rows
         interp = cv2.INTER_AREA if shrink else cv2.INTER_LINEAR
-        return cv2.resize(z, (cols, rows), interpolation=interp)
-    raise _dem_error(p, f"{dcols} x {drows} at {dem_mpp:g} m/px does not cover the image's "
-                        f"{cols} x {rows} at {mpp:g} m/px; give a co-registered DEM")
+        out = cv2.resize(np.asarray(z, np.float32), (cols, rows), interpolation=interp)
+        return np.ascontiguousarray(out, dtype=np.float32)
+    return None
 
 
 def read_dem(path: str | Path, expected_shape: tuple[int, int], expected_mpp: float,
