@@ -118,7 +118,7 @@ def test_plan_command_writes_outputs(small_site, tmp_path, capsys):
                    "candidates = 2000\n")
     out = tmp_path / "out"
     code, stdout, _ = _cli(["plan", str(img), "--mpp", "1.0", "--config", str(cfg),
-                            "--sun-elevation", "45", "--out", str(out)], capsys)
+                            "--sun-elevation", "45", "--overlay", "--out", str(out)], capsys)
     assert code == 0
     doc = json.loads((out / "plan.json").read_text())
     assert doc["schema_version"] == 2 and doc["lengths_m"]["polyline"] >= 300.0

@@ -1,6 +1,6 @@
 """``rover-mission plan``: the paper's LZ-path-goal optimisation on an image (or on the
-built-in default scene). Writes the plan product (``planner.plan_io``: plan.json, its rasters,
-plan_overlay.png) and the replay ``mission.rrd``."""
+built-in default scene). Writes the plan product (``planner.plan_io``: plan.json, its rasters;
+plan_overlay.png with --overlay) and the replay ``mission.rrd``."""
 
 from __future__ import annotations
 
@@ -49,6 +49,11 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
+    p.add_argument("--overlay", action="store_true",
+                   help="also write plan_overlay.png, the plan drawn over the image (a large "
+                   "PNG for people; the replay shows the same)")
+    p.add_argument("--scene-cache", metavar="DIR", help="folder of the built-in scene cache, or "
+                   "'off' (default: $ROVER_MISSION_SCENE_CACHE, else ~/.cache/rover-mission)")
 
 
 def register(sub: Any) -> None:
@@ -105,16 +110,19 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         centre = tuple(float(v) for v in frame.m_to_px(centre_m))
     provenance["pit_center_px"] = None if centre is None else [float(v) for v in centre]
     sim = (SimOptions(hidden_rocks=args.hidden_rocks, seed=args.seed) if with_sim else None)
-    return RunSpec(source, cfg, args.seed, centre, sim), provenance
+    return RunSpec(source, cfg, args.seed, centre, sim,
+                   scene_cache=getattr(args, "scene_cache", None)), provenance
 
 
-def write_plan(result: RunResult, provenance: dict[str, Any], out: Path) -> str:
-    """Save the plan product into ``out`` (plan.json last), print where each file went, and
-    return the plan's recording id (its replays share it)."""
+def write_plan(result: RunResult, provenance: dict[str, Any], out: Path,
+               overlay: bool = False) -> str:
+    """Save the plan product into ``out`` (plan.json last; with ``overlay`` plan_overlay.png
+    too), print where each file went, and return the plan's recording id (its replays share
+    it)."""
     from planner.plan_io import PLAN_FILE, save_plan
     from sim.replay_data import plan_recording_id
 
-    paths = save_plan(result.plan, out, provenance, overlay=True, image=result.image)
+    paths = save_plan(result.plan, out, provenance, overlay=overlay, image=result.image)
     for name, path in paths.items():
         say(f"{name:>12}: {path}")
     return plan_recording_id(json.loads((out / PLAN_FILE).read_text(encoding="utf-8")))
@@ -142,7 +150,7 @@ def main(args: argparse.Namespace) -> int:
         f"requirement {spec.mission.requirement_m:g} m")
     result = run_once(spec, log=say, progress=True)
     say(result.plan.summary())
-    rec_id = write_plan(result, provenance, out)
+    rec_id = write_plan(result, provenance, out, overlay=args.overlay)
     if not args.no_replay:
         write_replay(out / "mission.rrd", result, rec_id)
     return 0

@@ -1,7 +1,7 @@
 """``rover-mission run``: plan, then simulate the plan, in one process (the built-in default
-scene when no image is given). Writes the plan product (plan.json, its rasters,
-plan_overlay.png), report.json, track.npz and the replay mission.rrd into one run folder; exit
-0 only when the simulated traverse passes."""
+scene when no image is given). Writes the plan product (plan.json, its rasters; with --overlay
+plan_overlay.png), report.json, track.npz (unless --no-track) and the replay mission.rrd into
+one run folder; exit 0 only when the simulated traverse passes."""
 
 from __future__ import annotations
 
@@ -35,14 +35,14 @@ def main(args: argparse.Namespace) -> int:
     def on_stage(name: str, r: RunResult) -> None:
         if name == "plan":  # the plan is on disk before the drive starts
             say(r.plan.summary())
-            saved["recording_id"] = write_plan(r, provenance, out)
+            saved["recording_id"] = write_plan(r, provenance, out, overlay=args.overlay)
         elif name == "setup":
             say(f"simulation: {len(r.inputs.waypoints_m)} waypoints, "
                 f"{r.inputs.planned_length_m:.1f} m planned, {spec.sim.hidden_rocks} hidden "
                 f"rocks on the route (seed {spec.sim.seed}); terrain: {r.inputs.terrain_source}")
 
     result = run_once(spec, log=say, progress=True, on_stage=on_stage)
-    code = write_results(result, out)
+    code = write_results(result, out, track=not args.no_track)
     if not args.no_replay:
         write_replay(out / "mission.rrd", result, saved["recording_id"])
     return code

@@ -28,6 +28,8 @@ def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True) -> Non
     p.add_argument("--dem", metavar="FILE", help="for a plan on a real image: a co-registered "
                    "elevation GeoTIFF (e.g. an LROC NAC DTM); without it the terrain comes from "
                    "the image by photoclinometry")
+    p.add_argument("--no-track", action="store_true",
+                   help="do not write track.npz (the per-step track, rays and routes)")
     if with_seed:
         p.add_argument("--seed", type=int, default=0,
                        help="seed for the hidden rocks (default 0)")
@@ -126,9 +128,9 @@ def _terrain(plan: Plan, image: Any, dem: str | None, sun_elevation_deg: float |
                             sun_azimuth_deg=az_deg))
 
 
-def write_results(result: RunResult, out: Path) -> int:
-    """report.json and track.npz into ``out``; print the verdict, the replans and where the
-    files went. Exit code 0 when the run passed, 1 when it did not."""
+def write_results(result: RunResult, out: Path, track: bool = True) -> int:
+    """report.json and (with ``track``) track.npz into ``out``; print the verdict, the replans
+    and where the files went. Exit code 0 when the run passed, 1 when it did not."""
     from sim.report import write_track
 
     m = result.mission
@@ -136,8 +138,9 @@ def write_results(result: RunResult, out: Path) -> int:
     a = rep.arena
     say(f"arena: {a['hfield_shape'][1]} x {a['hfield_shape'][0]} cells at {a['hfield_mpp']:g} m, "
         f"{a['rock_geoms']} rock geoms; setup {a['setup_wall_s']:.2f} s")
-    paths = {"report": rep.write(out / "report.json"),
-             "track": write_track(out / "track.npz", m.steps, m.rays, m.routes)}
+    paths = {"report": rep.write(out / "report.json")}
+    if track:
+        paths["track"] = write_track(out / "track.npz", m.steps, m.rays, m.routes)
     say(rep.summary())
     for r in rep.replans:
         say(f"  replan t {r.t_s:7.1f} s at ({r.x_m:.1f}, {r.y_m:.1f}) m: {r.reason}, "
@@ -160,7 +163,7 @@ def main(args: argparse.Namespace) -> int:
     say(f"simulation: {len(inputs.waypoints_m)} waypoints, {inputs.planned_length_m:.1f} m "
         f"planned, {args.hidden_rocks} hidden rocks on the route (seed {args.seed})")
     drive(inputs, SimOptions(hidden_rocks=args.hidden_rocks, seed=args.seed), result, log=say)
-    code = write_results(result, out)
+    code = write_results(result, out, track=not args.no_track)
     if not args.no_replay:
         write_replay(out / "mission.rrd", result, plan_recording_id(doc))
     return code

@@ -42,6 +42,7 @@ if TYPE_CHECKING:  # the heavy modules load when a stage runs, not on import
     from planner.mission import Plan
     from sim.episode import MissionInputs, MissionResult, SimConfig, SimReport
     from sim.scene import Scene, SceneParams
+    from sim.scene.cache import SceneCache
 
 STAGES = ("scene", "plan", "setup", "sim")
 # SimConfig fields that are configs of their own: not scalar overrides.
@@ -94,13 +95,17 @@ class SimOptions:
 @dataclass(frozen=True)
 class RunSpec:
     """What one run does. ``seed``: the planner's (LZ sampling, SA); ``pit_center_px``: an
-    optional ``(col, row)`` hint; ``sim``: None to stop after planning."""
+    optional ``(col, row)`` hint; ``sim``: None to stop after planning; ``scene_cache``: see
+    ``sim.scene.cache``."""
 
     source: BuiltinScene | GivenImage = field(default_factory=BuiltinScene)
     mission: MissionConfig = field(default_factory=MissionConfig)
     seed: int = 0
     pit_center_px: tuple[float, float] | None = None
     sim: SimOptions | None = field(default_factory=SimOptions)
+    # The built-in scene's disk cache (``sim.scene.cache``): a folder, "off", or None for the
+    # default (the environment's, else ~/.cache/rover-mission). Not part of what is run.
+    scene_cache: str | None = None
 
 
 @dataclass
@@ -143,21 +148,23 @@ def sim_config(overrides: Mapping[str, Any], name: str = "[sim]") -> SimConfig:
         raise InputError(f"{name}: {exc}") from None
 
 
-def build_scene(source: BuiltinScene) -> Scene:
-    """The scene of ``source`` (``sim.scene.generate_scene``; validates its parameters)."""
-    from sim.scene import generate_scene
+def build_scene(source: BuiltinScene, cache: SceneCache | None = None) -> Scene:
+    """The scene of ``source`` (``sim.scene.generate_scene``; validates its parameters), read
+    from the scene cache when it holds it (``cache``; None: the default one,
+    ``sim.scene.cache``)."""
+    from sim.scene.cache import SceneCache
 
-    return generate_scene(source.scene_params())
+    return (cache or SceneCache.from_option(None)).scene(source.scene_params())
 
 
-def render_image(scene: Scene, source: BuiltinScene) -> np.ndarray:
-    """The orbital image of ``scene`` under ``source``'s sun and view."""
-    from sim.scene import render_orbital
+def render_image(scene: Scene, source: BuiltinScene, cache: SceneCache | None = None
+                 ) -> np.ndarray:
+    """The orbital image of ``scene`` under ``source``'s sun and view (through the cache)."""
+    from sim.scene.cache import SceneCache
 
-    return render_orbital(scene, sun_elevation_deg=source.sun_elevation_deg,
-                          sun_azimuth_deg=source.sun_azimuth_deg,
-                          off_nadir_deg=source.off_nadir_deg,
-                          view_azimuth_deg=source.view_azimuth_deg)
+    return (cache or SceneCache.from_option(None)).image(
+        scene, source.sun_elevation_deg, source.sun_azimuth_deg, source.off_nadir_deg,
+        source.view_azimuth_deg)
 
 
 class _Stage:
@@ -186,12 +193,17 @@ def _scene_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None)
         if r.scene is None:
             r.scene = src.scene
         return
+    cache = None
+    if r.scene is None or r.image is None:
+        from sim.scene.cache import SceneCache
+
+        cache = SceneCache.from_option(spec.scene_cache)
     if r.scene is None:
         with _Stage(r, "scene", "scene_s"):
-            r.scene = build_scene(src)
+            r.scene = build_scene(src, cache)
     if r.image is None:
         with _Stage(r, "scene", "render_s"):
-            r.image = render_image(r.scene, src)
+            r.image = render_image(r.scene, src, cache)
         if log is not None:
             p = r.scene.params
             log(f"scene: built-in, seed {p.seed}, {p.extent_m:g} m at {p.mpp:g} m/px; image "

@@ -39,11 +39,15 @@ class TaskOptions:
     """How a task runs (not part of its key). ``timeout_s``: wall-clock limit of one task (0:
     none); ``replay_sample``: fraction of passed runs that get an ``.rrd`` too (chosen by key
     hash; failed runs always get one); ``cache_plans``: keep the last scene and plan of this
-    process for the next task with the same scene and plan parameters (the draws)."""
+    process for the next task with the same scene and plan parameters (the draws);
+    ``scene_cache``: the scene cache's folder on the worker (``sim.scene.cache``: None for
+    its default, ``"off"``): a worker reads each scene and image from there or builds and
+    stores it, so a scene is built once per machine, never sent to a worker."""
 
     timeout_s: float = 900.0
     replay_sample: float = 0.1
     cache_plans: bool = True
+    scene_cache: str | None = None
 
 
 class TaskTimeout(StopRequested):
@@ -178,10 +182,10 @@ def _worker_name() -> str:
         return "serial"
 
 
-def task_spec(params: dict[str, Any]) -> RunSpec:
+def task_spec(params: dict[str, Any], scene_cache: str | None = None) -> RunSpec:
     """The one run a task's parameters describe: the built-in scene under the task's sun, its
     plan (the optimizer axis over the mission overrides) and the drive with the task's
-    hidden-rock draw."""
+    hidden-rock draw; ``scene_cache`` as in ``TaskOptions``."""
     scene = _scene_params(params["scene_seed"], params["extent_m"], params["mpp"],
                           params["rock_k"])
     return RunSpec(
@@ -189,7 +193,8 @@ def task_spec(params: dict[str, Any]) -> RunSpec:
                             sun_azimuth_deg=params["sun_azimuth_deg"]),
         mission=config_from_dict({**params["mission"], "optimizer": params["optimizer"]}),
         seed=params["planner_seed"],
-        sim=SimOptions(params["hidden_rocks"], params["draw_seed"], params["sim"]))
+        sim=SimOptions(params["hidden_rocks"], params["draw_seed"], params["sim"]),
+        scene_cache=scene_cache)
 
 
 def _run(params: dict[str, Any], opts: TaskOptions, res: RunResult) -> None:
@@ -210,7 +215,7 @@ def _run(params: dict[str, Any], opts: TaskOptions, res: RunResult) -> None:
             _PLAN_CACHE[pkey] = (r.scene, r.image, r.plan)
 
     try:
-        run_once(task_spec(params), res, on_stage=keep)
+        run_once(task_spec(params, opts.scene_cache), res, on_stage=keep)
     except InputError as exc:
         if res.stage == "plan" and opts.cache_plans:
             _PLAN_CACHE[pkey] = exc
@@ -231,7 +236,7 @@ def run_task(params: dict[str, Any], options: TaskOptions | None = None) -> dict
     res = RunResult()
     cached = bool(opts.cache_plans and _plan_key(params) in _PLAN_CACHE)  # a plan or its error
     started = time.time()
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     guard = WallGuard(opts.timeout_s)
     cause, err_type, err_msg = "", "", ""
     try:
@@ -285,8 +290,22 @@ def run_task(params: dict[str, Any], options: TaskOptions | None = None) -> dict
         except Exception as exc:  # a replay is a by-product; its failure must not lose the row
             row["replay_error"] = f"{type(exc).__name__}: {exc}"
         row["time.replay_s"] = time.perf_counter() - t0
+    # What the task cost its worker, replay included: a task holds one core of its worker
+    # for task_wall_s (runs per core-hour) and its process peaked at worker_peak_mb so far.
+    row["task_wall_s"] = time.perf_counter() - w0
+    row["task_cpu_s"] = time.process_time() - c0
+    row["worker_peak_mb"] = _peak_rss_mb()
     row["finished_unix_s"] = time.time()
     return {"row": row, "replay": replay}
+
+
+def _peak_rss_mb() -> float | None:
+    """This process's peak resident set size [MB] (None where the OS does not say)."""
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return None
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # kB on Linux
 
 
 def failure_row(params: dict[str, Any], cause: str, err_type: str, err_msg: str,
