@@ -420,8 +420,11 @@ def test_summary_of_a_hand_made_table():
     assert by_k["0.02"]["passed"] == 2 and by_k["0.02"]["n"] == 2
     assert by_k["0.04"]["passed"] == 0 and by_k["0.04"]["n"] == 4
     assert s["errors"] == {"InputError: no viable landing zone": 1, ": ": 1}
+    # Six tasks held a core for 10 s in all: 2160 runs per core-hour.
+    assert s["throughput"]["runs_per_core_hour"] == pytest.approx(3600 * 6 / 10.0)
     text = cp.format_summary(s)
     assert "33.3 %" in text and "collision 1" in text and "1 missing" in text
+    assert "2160 runs per core-hour" in text
 
 
 def test_command_runs_and_resumes(tmp_path, capsys):

@@ -86,9 +86,33 @@ def summarize(rows: Sequence[dict[str, Any]], keys: Iterable[str] | None = None,
         "wall_s": {"this_run": wall_s, "task": _stats(task_walls),
                    "task_sum": float(sum(w for w in task_walls if w is not None)),
                    "span": (max(ends) - min(starts)) if starts and ends else None},
+        "throughput": throughput(sel),
         "by_axis": by_axis,
     }
     return out
+
+
+def throughput(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Runs per core-hour: a task holds one core of its worker (single-threaded workers) for
+    its ``time.task_wall_s`` (replay included; ``wall_s`` for rows from before it was
+    recorded), so ``3600 n / sum(task wall)``; by CPU time too (``time.task_cpu_s``: what the
+    cores did, less distorted when the cores are shared); and the highest worker peak memory
+    seen."""
+    def col(r: dict[str, Any], key: str, fallback: str | None = None) -> float | None:
+        v = r.get(key)
+        if v is None and fallback is not None:
+            v = r.get(fallback)
+        return float(v) if v is not None and math.isfinite(v) else None
+
+    ran = [r for r in rows if r.get("stage") != "engine"]  # the engine's rows ran nothing
+    walls = [w for w in (col(r, "time.task_wall_s", "wall_s") for r in ran) if w is not None]
+    cpus = [c for c in (col(r, "time.task_cpu_s") for r in ran) if c is not None]
+    peaks = [p for p in (col(r, "time.worker_peak_mb") for r in ran) if p is not None]
+    return {"runs": len(walls),
+            "runs_per_core_hour": 3600.0 * len(walls) / sum(walls) if sum(walls) > 0 else None,
+            "runs_per_cpu_hour": 3600.0 * len(cpus) / sum(cpus) if sum(cpus) > 0 else None,
+            "task_wall_s": _stats(walls), "task_cpu_s": _stats(cpus),
+            "worker_peak_mb": max(peaks) if peaks else None}
 
 
 def format_summary(s: dict[str, Any]) -> str:
@@ -120,6 +144,14 @@ def format_summary(s: dict[str, Any]) -> str:
                      + (f"; this run {w['this_run']:.1f} s" if w.get("this_run") else "")
                      + (f", {w['tasks_per_min_this_run']:.1f} tasks/min"
                         if w.get("tasks_per_min_this_run") else ""))
+    tp = s.get("throughput") or {}
+    if tp.get("runs_per_core_hour"):
+        cpu = tp.get("runs_per_cpu_hour")
+        peak = tp.get("worker_peak_mb")
+        lines.append(f"  throughput: {tp['runs_per_core_hour']:.0f} runs per core-hour (task "
+                     f"wall, median {tp['task_wall_s']['median']:.1f} s)"
+                     + (f", {cpu:.0f} per CPU-hour" if cpu else "")
+                     + (f"; worker peak {peak:.0f} MB" if peak else ""))
     for msg, c in list(s["errors"].items())[:3]:
         lines.append(f"  x{c} {msg[:140]}")
     return "\n".join(lines)

@@ -291,10 +291,11 @@ def run_task(params: dict[str, Any], options: TaskOptions | None = None) -> dict
             row["replay_error"] = f"{type(exc).__name__}: {exc}"
         row["time.replay_s"] = time.perf_counter() - t0
     # What the task cost its worker, replay included: a task holds one core of its worker
-    # for task_wall_s (runs per core-hour) and its process peaked at worker_peak_mb so far.
-    row["task_wall_s"] = time.perf_counter() - w0
-    row["task_cpu_s"] = time.process_time() - c0
-    row["worker_peak_mb"] = _peak_rss_mb()
+    # for task_wall_s (runs per core-hour) and its process peaked at worker_peak_mb so far
+    # (measured, so "time." columns like the stage times: they vary run to run).
+    row["time.task_wall_s"] = time.perf_counter() - w0
+    row["time.task_cpu_s"] = time.process_time() - c0
+    row["time.worker_peak_mb"] = _peak_rss_mb()
     row["finished_unix_s"] = time.time()
     return {"row": row, "replay": replay}
 
