@@ -73,6 +73,8 @@ def register(sub: Any) -> None:
                    "failed runs always do)")
     e.add_argument("--flush-every", type=int, metavar="N", help="rows per part file (default 1)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
+    e.add_argument("--scene-cache", metavar="DIR", help="scene cache folder on the workers, or "
+                   "'off' (default: $ROVER_MISSION_SCENE_CACHE, else ~/.cache/rover-mission)")
     e.add_argument("--dry-run", action="store_true", help="list the grid size and exit")
     p.add_argument("--out", help="campaign folder (default logs/campaign-<time>); give an "
                    "existing one to resume")
@@ -116,7 +118,8 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     grid = CampaignGrid(**grid_kw)
     for k, v in (("timeout_s", args.timeout_s), ("replay_sample", args.replay_sample),
                  ("workers", args.workers), ("scheduler", args.scheduler),
-                 ("flush_every", args.flush_every), ("engine", args.engine)):
+                 ("flush_every", args.flush_every), ("engine", args.engine),
+                 ("scene_cache", args.scene_cache)):
         if v is not None:
             run[k] = v
     fields = {f.name for f in dataclasses.fields(EngineOptions)}

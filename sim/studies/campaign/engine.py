@@ -42,6 +42,7 @@ class EngineOptions:
     progress: bool = True
     cache_plans: bool = True
     backstop_s: float | None = None
+    scene_cache: str | None = None  # on the workers (sim.scene.cache; None: their default)
 
     def __post_init__(self) -> None:
         if self.engine not in ("dask", "serial"):
@@ -246,7 +247,7 @@ def run_campaign(tasks: Sequence[dict[str, Any]], out_dir: str | Path,
     serial = opts.engine == "serial" or (opts.workers == 0 and not opts.scheduler)
     say(f"campaign: {len(unique)} tasks, {skipped} already done, {len(todo)} to run "
         f"({'serial' if serial else 'dask'}), results in {out}")
-    topts = TaskOptions(opts.timeout_s, opts.replay_sample, opts.cache_plans)
+    topts = TaskOptions(opts.timeout_s, opts.replay_sample, opts.cache_plans, opts.scene_cache)
     bar = Progress(len(todo), "campaign", enabled=opts.progress)
     writer = _Writer(table, run_id, opts.flush_every, on_row, bar)
     t0 = time.perf_counter()
