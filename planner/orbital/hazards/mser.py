@@ -3,6 +3,7 @@ size, terrain and contrast filters (see ``planner.orbital.hazards``)."""
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import cv2
@@ -92,8 +93,8 @@ def candidate_parts(img8: np.ndarray, mpp: float, p: HazardParams
     max_area = max(min_area + 1, int(np.ceil(np.pi * (p.max_diameter_m / 2 / mpp) ** 2)))
     delta = p.mser_delta or int(np.clip(round(sigma), 2, 8))
     # The two polarity passes run in two threads (OpenCV releases the GIL): MSER is most of
-    # the time.
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    # the time. Where this process may use one core only, one after the other (same result).
+    with ThreadPoolExecutor(max_workers=min(2, _usable_cores())) as pool:
         f_bright = pool.submit(_mser_mask, img8, min_area, max_area, delta, p)
         f_dark = pool.submit(_mser_mask, 255 - img8, min_area, max_area, delta, p)
         bright, dark = f_bright.result(), f_dark.result()
@@ -131,6 +132,14 @@ def candidate_parts(img8: np.ndarray, mpp: float, p: HazardParams
     ok = present & ~too_big & ~faint
     keep_cell = ok[parts]
     return dark & keep_cell, bright & keep_cell, sigma, int(too_big.sum()), int(faint.sum())
+
+
+def _usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no affinity API (macOS, Windows)
+        return max(1, os.cpu_count() or 1)
 
 
 def min_area_px(mpp: float, p: HazardParams) -> int:
