@@ -5,8 +5,9 @@ the same tasks in this process (the baseline), all measured here, one after the 
 Tasks: distinct built-in scenes (seeds 1..N, so no plan is shared and the per-process plan
 cache is off in every mode), small by default (512 m site, 100 m requirement, LZ band
 70-180 m: a task takes ~1-3 s); ``--extent-m 640 --requirement-m 130 --band 60,200`` gives
-~6 s tasks. A second part times near-empty tasks (a function returning a stub row) to isolate
-the bookkeeping: part files, the scheduler round trip.
+~6 s tasks. The scene cache is off here (see bench_throughput.py for it). A second part times
+near-empty tasks (a function returning a stub row) to isolate the bookkeeping: part files, the
+scheduler round trip.
 
     python bench/bench_campaign.py [--tasks 8] [--extent-m 512] ...
 """
@@ -16,12 +17,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import multiprocessing
+import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# Every mode builds its scenes (the scene cache would let the later modes read what the
+# first built, and the comparison is of the engines); bench_throughput.py measures the cache.
+os.environ["ROVER_MISSION_SCENE_CACHE"] = "off"
 
 from sim.studies.campaign import (
     CampaignGrid,
