@@ -62,6 +62,17 @@ def test_read_back_is_what_the_generator_and_renderer_make(tmp_path, reference):
         image[0, 0] = 0
 
 
+def test_a_scene_from_elsewhere_is_rendered_not_looked_up(tmp_path, reference):
+    _, ref_img = reference
+    c = SceneCache(tmp_path)
+    c.image(c.scene(SMALL), *SUN)  # the entry and its image exist
+    edited = generate_scene(SMALL)
+    edited.rocks = edited.rocks[:0]  # same params, other content
+    img = c.image(edited, *SUN)
+    assert c.stats.image_builds == 2 and not np.array_equal(img, ref_img)
+    assert np.array_equal(img, render_orbital(edited, *SUN))
+
+
 def test_every_parameter_and_the_code_are_in_the_key(tmp_path, monkeypatch):
     keys = {scene_key(SMALL), scene_key(SceneParams(seed=4, extent_m=512.0)),
             scene_key(SceneParams(seed=3, extent_m=640.0)),

@@ -31,6 +31,7 @@ import os
 import shutil
 import time
 import uuid
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,9 @@ _ARRAYS = ("elevation_m", "albedo", "hazard_mask", "rocks", "craters", "mounds")
 _MMAP = ("elevation_m", "albedo", "hazard_mask")  # the big ones; tables are read whole
 _SOURCE_DIRS = ("sim/scene", "planner/core")
 _code_version: str | None = None
+# Scenes this module made or read back: only their images may come from the cache (a scene
+# built or edited elsewhere has the same params but maybe not the same content).
+_FROM_CACHE: weakref.WeakSet[Scene] = weakref.WeakSet()
 
 
 def code_version() -> str:
@@ -143,7 +147,11 @@ class SceneCache:
 
     def scene(self, params: SceneParams | None = None) -> Scene:
         """The scene of ``params`` (default scene if None): read back, or built and stored."""
-        params = params or SceneParams()
+        scene = self._scene(params or SceneParams())
+        _FROM_CACHE.add(scene)
+        return scene
+
+    def _scene(self, params: SceneParams) -> Scene:
         if self.root is None:
             return self._build(params)
         params.validate()  # bad input is reported as such, never looked up
@@ -172,9 +180,10 @@ class SceneCache:
 
     def image(self, scene: Scene, sun_elevation_deg: float, sun_azimuth_deg: float,
               off_nadir_deg: float = 0.0, view_azimuth_deg: float = 0.0) -> np.ndarray:
-        """``render_orbital(scene, ...)`` read back, or rendered and stored (read-only)."""
+        """``render_orbital(scene, ...)`` read back, or rendered and stored (read-only). Only
+        for a scene this cache gave (``scene()``); any other is rendered, never looked up."""
         angles = (sun_elevation_deg, sun_azimuth_deg, off_nadir_deg, view_azimuth_deg)
-        if self.root is None:
+        if self.root is None or scene not in _FROM_CACHE:
             return self._render(scene, angles)
         path = self._dir(scene_key(scene.params)) / f"image-{render_key(*angles)}.npy"
         if path.is_file():
