@@ -13,7 +13,8 @@ before each timed campaign, so imports and compiled kernels are loaded.
 Tasks: distinct small built-in scenes by default (512 m site, 100 m requirement: a few
 seconds each), ``--extent-m 2560 --requirement-m 550 --band 250,750`` for default-size ones.
 A machine's ceiling is printed too: a CPU-bound loop in N processes against 1 (N on N free
-cores; less when the cores are shared with other work).
+cores; less when the cores are shared with other work), and the median CPU seconds per task
+with N workers against 1 (load distorts it far less than wall rates).
 
     python bench/bench_dask_scaling.py [--tasks 8] [--workers 1,2]
 """
@@ -140,6 +141,7 @@ def main() -> int:
           f"requirement); a task sends {payload} bytes (function, parameters, options): "
           f"workers read scenes from the cache or build them")
     rate: dict[int, float] = {}
+    cpu: dict[int, float] = {}
     with tempfile.TemporaryDirectory(prefix="bench-dask-") as tmp:
         tmpd = Path(tmp)
         env = {**os.environ, "ROVER_MISSION_SCENE_CACHE": str(tmpd / "cache"),
@@ -175,10 +177,12 @@ def main() -> int:
                 raise SystemExit(f"the {n}-worker campaign did not finish every task")
             rate[n] = 60.0 * len(tasks) / wall
             tp = run.summary["throughput"]
+            cpu[n] = tp["task_cpu_s"]["median"]
             causes = ", ".join(f"{c} {v}" for c, v in run.summary["causes"].items() if v)
             print(f"  {n} worker{'s' if n > 1 else ' '}: {wall:6.1f} s, {rate[n]:5.1f} tasks/min"
                   f", task median {tp['task_wall_s']['median']:.1f} s, "
-                  f"{tp['runs_per_core_hour']:.0f} runs per core-hour, worker peak "
+                  f"{tp['runs_per_core_hour']:.0f} runs per core-hour, task CPU median "
+                  f"{cpu[n]:.1f} s ({tp['runs_per_cpu_hour']:.0f} runs per CPU-hour), worker peak "
                   f"{tp['worker_peak_mb']:.0f} MB; cluster up in {start:.1f} s, warm-up "
                   f"{warmup:.1f} s; {causes}")
     one = rate.get(1)
@@ -186,7 +190,9 @@ def main() -> int:
         if one and n > 1:
             print(f"  scaling 1 -> {n} workers: {rate[n] / one:.2f}x tasks/min, efficiency "
                   f"{rate[n] / (n * one):.0%}; this machine's ceiling now (a CPU-bound loop "
-                  f"in {n} processes vs 1): {cpu_ceiling(n):.2f}x")
+                  f"in {n} processes vs 1): {cpu_ceiling(n):.2f}x; task CPU median "
+                  f"{cpu[1]:.1f} -> {cpu[n]:.1f} s (the same work per task: what scales is "
+                  f"the cores a cluster has free)")
     return 0
 
 
