@@ -1,9 +1,9 @@
 """Setup of a simulated mission, stage by stage (``sim.episode.Mission`` runs them in order):
 
-- ``crop_region``: the mission region, the bounding box of the waypoints plus a margin on the
-  plan grid: the rover's map frame, and the truth elevation there at the scene's cell size
-  (decimated if finer than the wheel radius: finer cells stall the rover, NOTES) as the
-  arena's terrain patch;
+- ``crop_region``: the mission region, the bounding box of the waypoints and of every rim goal
+  site plus a margin on the plan grid: the rover's map frame, and the truth elevation there
+  at the scene's cell size (decimated if finer than the wheel radius: finer cells stall the
+  rover, NOTES) as the arena's terrain patch;
 - ``arena_rocks``: every truth rock in the crop taller than the rover's ground clearance,
   kept within ``corridor_m / 2`` of the planned route, less those under the rover at the LZ
   (the lander's site), plus the hidden rocks put on the route (``sim.hidden_rocks``); with
@@ -69,13 +69,17 @@ class MissionRegion:
     frame: GridFrame
     prior_obstacle: np.ndarray
     terrain: TerrainPatch
+    prior_cost: np.ndarray | None = None  # the planner's costmap there (terrain layers)
 
 
 def crop_region(inputs: MissionInputs, margin_m: float, wheel_radius_m: float) -> MissionRegion:
-    """The bounding box of the waypoints plus ``margin_m`` on the plan grid (see module doc)."""
+    """The bounding box of the waypoints and every rim goal site plus ``margin_m`` on the plan
+    grid (see module doc): a rover whose goal is cut off can retarget to any site of the rim."""
     frame = inputs.frame
     mpp = float(frame.mpp)
-    px = frame.m_to_px(inputs.waypoints_m)
+    pts = inputs.waypoints_m if inputs.rim_goals_m is None else np.vstack(
+        [inputs.waypoints_m, inputs.rim_goals_m])
+    px = frame.m_to_px(pts)
     pad = margin_m / mpp
     c0 = max(math.floor(px[:, 0].min() - pad), 0)
     c1 = min(math.ceil(px[:, 0].max() + pad) + 1, frame.cols)
@@ -90,7 +94,9 @@ def crop_region(inputs: MissionInputs, margin_m: float, wheel_radius_m: float) -
     kept = frame.crop(r0, r0 + k * (elev.shape[0] - 1) + 1, c0, c0 + k * (elev.shape[1] - 1) + 1)
     return MissionRegion((r0, r1, c0, c1), frame.crop(r0, r1, c0, c1),
                          np.asarray(inputs.rover_obstacle[r0:r1, c0:c1], dtype=bool),
-                         TerrainPatch(elev, mpp * k, kept.center_xy_m))
+                         TerrainPatch(elev, mpp * k, kept.center_xy_m),
+                         None if inputs.prior_cost is None
+                         else np.asarray(inputs.prior_cost[r0:r1, c0:c1], dtype=np.float32))
 
 
 @dataclass(frozen=True)

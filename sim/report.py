@@ -3,9 +3,11 @@ columns, for columnar logging), the replans, the first detection of each obstacl
 at a reduced rate, the routes, and the ``SimReport`` written as ``report.json`` with its
 sections (hidden-rock accounting, arena, extra).
 
-Verdicts: ``goal_reached``, ``stuck``, ``tipped_over``, ``collision``, ``time_limit``,
-``interrupted`` (the stop rules: ``sim.stop_rules``). A run passes when the goal is reached,
-the odometer reaches the requirement, and no rock was touched (``mission_passed``).
+Verdicts: ``goal_reached``, ``stuck``, ``tipped_over``, ``unsafe_tilt``, ``collision``,
+``time_limit``, ``interrupted`` (the stop rules: ``sim.stop_rules``). ``tilt_section``: how
+long the rover tilted past 10, 15 and 20 deg, and where its worst tilt was and on what. A run
+passes when the goal is reached, the odometer reaches the requirement, and no rock was touched
+(``mission_passed``).
 
 Units: m, s, rad in arrays; degrees only where the name says ``_deg``.
 """
@@ -25,7 +27,10 @@ from sim.arena import Rocks, TerrainPatch, corridor_mask
 
 REPORT_SCHEMA = "rover-mission/sim-report"
 REPORT_SCHEMA_VERSION = 1
-VERDICTS = ("goal_reached", "stuck", "tipped_over", "collision", "time_limit", "interrupted")
+VERDICTS = ("goal_reached", "stuck", "tipped_over", "unsafe_tilt", "collision", "time_limit",
+            "interrupted")
+# Tilts the report counts the time above [deg].
+TILT_THRESHOLDS_DEG = (10.0, 15.0, 20.0)
 # Report positions and sizes to the centimetre.
 DECIMALS = 2
 # A hidden on-route rock counts as left behind once the rover ended this much closer to the
@@ -143,6 +148,10 @@ class Detection:
 
 @dataclass
 class Collision:
+    """A rover-rock contact. ``visibility``: what the cameras had of the rock before it
+    (``RockLedger.visibility``): ``seen``, ``under_threshold``, ``occluded``, ``blind_zone``,
+    ``outside_fov``."""
+
     t_s: float
     rock: int
     x_m: float
@@ -152,6 +161,21 @@ class Collision:
     hidden: bool
     detected_before: bool
     rover_xy_m: list[float]
+    visibility: str = ""
+
+
+# Why a rock the rover touched was, or was not, on its map (RockLedger.visibility): the first
+# that applies. The first three had the rock in the field of view in at least one scan.
+VISIBILITY = ("seen", "under_threshold", "occluded", "blind_zone", "outside_fov")
+VISIBILITY_NOTES = {
+    "seen": "a ray hit it above the obstacle threshold before contact",
+    "under_threshold": "rays hit it, but never above the obstacle threshold",
+    "occluded": "in the field of view and range in a scan, but no ray reached it (terrain or "
+                "another rock in front, or between the rays)",
+    "blind_zone": "across the view but only ever nearer than the minimum range or below the "
+                  "lowest ray (the near field beside and under the chassis)",
+    "outside_fov": "never in the field of view within range (beside or behind the view)",
+}
 
 
 def _clean(v: Any) -> Any:
@@ -196,6 +220,13 @@ class SimReport:
     arena: dict[str, Any]
     seed: int
     extra: dict[str, Any] = field(default_factory=dict)
+    # Rocks touched by what the cameras had of them (RockLedger.visibility_section).
+    contacts: dict[str, Any] = field(default_factory=dict)
+    # The onboard navigation: back-off and re-scan recoveries (planner.onboard.recovery),
+    # the local planner's motions by mode, vetoes, the local map, the tilt at the start.
+    navigation: dict[str, Any] = field(default_factory=dict)
+    # The tilt distribution against the rated slope and where the worst tilt was (tilt_section).
+    tilt: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -256,13 +287,20 @@ class RockLedger:
     (``Collision``). ``hidden``, ``placed``, ``on_route``: per-rock flags."""
 
     def __init__(self, rocks: Rocks, hidden: np.ndarray, placed: np.ndarray,
-                 on_route: np.ndarray, range_m: float) -> None:
+                 on_route: np.ndarray, range_m: float, ground_z_m: np.ndarray | None = None,
+                 view_class: Any = None) -> None:
         self.rocks = rocks
         self.hidden, self.placed, self.on_route = hidden, placed, on_route
         self.range_m = float(range_m)
         self.first_met = np.full(len(rocks), np.nan)
         self.first_det = np.full(len(rocks), np.nan)
+        self.first_hit = np.full(len(rocks), np.nan)  # any ray hit, above the threshold or not
+        # Best view class so far (0 in view, 1 blind zone, 2 outside; 3: never within range).
+        self.best_view = np.full(len(rocks), 3, dtype=np.int8)
         self._radius = rocks.diameter_m / 2.0
+        self._ground = (np.zeros(len(rocks)) if ground_z_m is None
+                        else np.asarray(ground_z_m, dtype=np.float64))
+        self._view_class = view_class
         self.detections: list[Detection] = []
         self.collisions: list[Collision] = []
 
@@ -281,16 +319,75 @@ class RockLedger:
                     float(r.height_m[i]), float(max(d[i], 0.0)), [x_m, y_m],
                     bool(self.hidden[i]), bool(self.placed[i]), bool(self.on_route[i])))
 
+    def hit(self, t_s: float, rock_ids: np.ndarray) -> None:
+        """Rays of a scan at ``t_s`` hit rocks ``rock_ids`` (indices; -1 ignored), at any
+        height."""
+        ids = np.unique(rock_ids)
+        ids = ids[ids >= 0]
+        fresh = ids[np.isnan(self.first_hit[ids])]
+        self.first_hit[fresh] = t_s
+
+    def viewed(self, cam_xyz_m: np.ndarray, cam_rot: np.ndarray) -> None:
+        """A scan by a camera at ``cam_xyz_m`` (rotation ``cam_rot``): where each rock within
+        range stood in its view (``view_class``, the sensor's), the best kept per rock. A rock
+        is judged by its top and by the point of its flank facing the camera at half its
+        height."""
+        if self._view_class is None or not len(self.rocks):
+            return
+        r = self.rocks
+        dx, dy = r.x_m - cam_xyz_m[0], r.y_m - cam_xyz_m[1]
+        dist = np.hypot(dx, dy)
+        # Rocks already in view once need no more looking at.
+        near = np.flatnonzero((dist - self._radius <= self.range_m) & (self.best_view > 0))
+        if not len(near):
+            return
+        d = np.maximum(dist[near], 1e-9)
+        k = len(near)
+        pts = np.empty((2 * k, 3))
+        pts[:k, 0], pts[:k, 1] = r.x_m[near], r.y_m[near]
+        pts[:k, 2] = self._ground[near] + r.height_m[near]
+        pts[k:, 0] = r.x_m[near] - dx[near] / d * self._radius[near]
+        pts[k:, 1] = r.y_m[near] - dy[near] / d * self._radius[near]
+        pts[k:, 2] = self._ground[near] + 0.5 * r.height_m[near]
+        cls = self._view_class(cam_xyz_m, cam_rot, pts)
+        self.best_view[near] = np.minimum(self.best_view[near], np.minimum(cls[:k], cls[k:]))
+
+    def visibility(self, i: int) -> str:
+        """What the cameras had of rock ``i`` so far (see ``VISIBILITY``)."""
+        if np.isfinite(self.first_det[i]):
+            return "seen"
+        if np.isfinite(self.first_hit[i]):
+            return "under_threshold"
+        return ("occluded", "blind_zone", "outside_fov", "outside_fov")[int(self.best_view[i])]
+
     def touched(self, t_s: float, x_m: float, y_m: float,
                 rock_ids: list[int]) -> list[Collision]:
         """Record contacts with rocks ``rock_ids`` (indices) now; returns the new records."""
         r = self.rocks
         new = [Collision(t_s, i, float(r.x_m[i]), float(r.y_m[i]), float(r.diameter_m[i]),
                          float(r.height_m[i]), bool(self.hidden[i]),
-                         bool(np.isfinite(self.first_det[i])), [x_m, y_m])
+                         bool(np.isfinite(self.first_det[i])), [x_m, y_m], self.visibility(i))
                for i in rock_ids]
         self.collisions.extend(new)
         return new
+
+    def visibility_section(self) -> dict[str, Any]:
+        """``report.contacts_by_visibility``: the rocks touched by what the cameras had of
+        them before contact (``VISIBILITY``), and how many of them were in the field of view
+        in at least one scan."""
+        by = {k: 0 for k in VISIBILITY}
+        for c in self.collisions:
+            by[c.visibility or self.visibility(c.rock)] += 1
+        # Hidden on-route rocks that came within range but were never detected, and why.
+        met = dict.fromkeys(VISIBILITY[1:], 0)
+        for i in np.flatnonzero(self.hidden & self.on_route & np.isfinite(self.first_met)
+                                & ~np.isfinite(self.first_det)):
+            met[self.visibility(int(i))] += 1
+        return {"by_visibility": by,
+                "in_view_before_contact": by["seen"] + by["under_threshold"] + by["occluded"],
+                "never_seen": sum(by.values()) - by["seen"],
+                "hidden_met_never_seen": met,
+                "definitions": VISIBILITY_NOTES}
 
     def hidden_section(self, placed_arc_m: np.ndarray, goal_reached: bool,
                        final_dist_to_goal_m: float, goal_xy_m: np.ndarray) -> dict[str, Any]:
@@ -363,6 +460,75 @@ def arena_section(crop_px: tuple[int, int, int, int], terrain: TerrainPatch, roc
         "sensing": sensing,
         "setup_wall_s": round(setup_wall_s, 3),
     }
+
+
+def tilt_section(steps: StepLog, collisions: list[Collision], rated_slope_deg: float,
+                 margin_deg: float, terrain: TerrainPatch | None = None,
+                 footprint_m: float = 1.0) -> dict[str, Any]:
+    """``report.tilt``: the body tilt's distribution over the drive (median, p99, max; seconds
+    above each of ``TILT_THRESHOLDS_DEG`` and the rated slope), and where and when the worst
+    tilt was, and on what: ``rock contact`` when the rover touched a rock then (any touch ends
+    the run, so only at its very end), else ``terrain``, with the slope of the truth terrain
+    there over the rover's ``footprint_m`` (from the arena's heightfield ``terrain``)."""
+    t, tilt = steps.t_s, np.degrees(steps.tilt_rad)
+    out: dict[str, Any] = {"rated_slope_deg": rated_slope_deg, "margin_deg": margin_deg,
+                           "unsafe_above_deg": rated_slope_deg + margin_deg}
+    if len(t) == 0:
+        return out
+    dt = np.diff(t, append=t[-1])  # each sample holds until the next
+    above = {f"{a:g}": round(float(dt[tilt > a].sum()), DECIMALS) for a in TILT_THRESHOLDS_DEG}
+    k = int(np.argmax(tilt))
+    x, y, tk = float(steps.x_m[k]), float(steps.y_m[k]), float(t[k])
+    on_rock = any(abs(c.t_s - tk) <= 2.0 * float(np.median(dt[:-1]) if len(dt) > 1 else 0.0)
+                  for c in collisions)
+    worst = {"tilt_deg": round(float(tilt[k]), DECIMALS), "t_s": round(tk, DECIMALS),
+             "xy_m": [round(x, DECIMALS), round(y, DECIMALS)],
+             "odometer_m": round(float(steps.odometer_m[k]), DECIMALS),
+             "on": "rock contact" if on_rock else "terrain"}
+    if terrain is not None:
+        worst["terrain_slope_deg"] = round(terrain_slope_deg(terrain, x, y, footprint_m),
+                                           DECIMALS)
+    out.update({"median_deg": round(float(np.median(tilt)), DECIMALS),
+                "p99_deg": round(float(np.percentile(tilt, 99)), DECIMALS),
+                "max_deg": round(float(tilt[k]), DECIMALS),
+                "seconds_above_deg": above,
+                "seconds_above_rated": round(float(dt[tilt > rated_slope_deg].sum()), DECIMALS),
+                # the longest spell over rated + margin (unsafe_tilt needs it to last)
+                "longest_over_unsafe_s": round(_longest_spell_s(
+                    dt, tilt > rated_slope_deg + margin_deg), DECIMALS),
+                "worst": worst})
+    return out
+
+
+def _longest_spell_s(dt: np.ndarray, over: np.ndarray) -> float:
+    """The longest run of consecutive samples where ``over`` holds, in seconds."""
+    if not over.any():
+        return 0.0
+    run = np.where(over, dt, 0.0)
+    # cumulative sum restarted at every False sample
+    c = np.cumsum(run)
+    reset = np.maximum.accumulate(np.where(over, 0.0, c))
+    return float((c - reset).max())
+
+
+def terrain_slope_deg(terrain: TerrainPatch, x_m: float, y_m: float,
+                      footprint_m: float) -> float:
+    """Slope [deg] of the least-squares plane of the heightfield over a ``footprint_m`` square
+    centred on site ``(x, y)`` (the nearest cells, at least 3 x 3)."""
+    z = terrain.elevation_m
+    mpp = terrain.mpp
+    col_f, row_f = terrain.xy_to_colrow(x_m, y_m)
+    col, row = round(float(col_f)), round(float(row_f))
+    h = max(1, round(footprint_m / mpp / 2.0))
+    r0, r1 = max(row - h, 0), min(row + h + 1, z.shape[0])
+    c0, c1 = max(col - h, 0), min(col + h + 1, z.shape[1])
+    if r1 - r0 < 2 or c1 - c0 < 2:
+        return float("nan")
+    patch = np.asarray(z[r0:r1, c0:c1], dtype=np.float64)
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    a = np.column_stack([np.ones(patch.size), cc.ravel() * mpp, -rr.ravel() * mpp])
+    coef, *_ = np.linalg.lstsq(a, patch.ravel(), rcond=None)
+    return float(np.degrees(np.arctan(np.hypot(coef[1], coef[2]))))
 
 
 def extra_section(routes: int, cells_blocked: int, obstacle_points: int, goal_moves: int,
