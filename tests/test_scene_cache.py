@@ -157,3 +157,22 @@ def test_a_plan_from_the_cache_is_the_plan_without_it(tmp_path):
         docs.append(json.dumps(d, sort_keys=True))
     assert docs[0] == docs[1] == docs[2]
     assert (tmp_path / "scenes" / scene_key(SMALL)).is_dir()
+
+
+def test_the_dtm_product_read_back_is_the_one_made(tmp_path, reference):
+    from sim.scene.dtm import DTMParams, orbital_dtm
+
+    ref, _ = reference
+    want = orbital_dtm(ref)
+    c = SceneCache(tmp_path)
+    made = c.dtm(c.scene(SMALL))
+    again = SceneCache(tmp_path)
+    got = again.dtm(again.scene(SMALL))
+    assert again.stats.image_hits == 1 and again.stats.image_builds == 0
+    for d in (made, got):
+        assert np.array_equal(d.elevation_m, want.elevation_m) and d.frame == want.frame
+        assert d.seed == want.seed and d.params == want.params
+    other = again.dtm(again.scene(SMALL), DTMParams(vertical_sigma_m=0.5))  # its own entry
+    assert again.stats.image_builds == 1
+    assert np.array_equal(other.elevation_m,
+                          orbital_dtm(ref, DTMParams(vertical_sigma_m=0.5)).elevation_m)

@@ -15,8 +15,9 @@ the rendering angles to its scene's.
 Layout: ``<root>/scenes/<key>/`` holds ``*.npy`` arrays and ``meta.json`` (params, hazards,
 pit), built in a temporary folder and renamed into place (atomic: a reader sees a whole entry
 or none; when two processes build the same entry, the first rename wins and the other's copy
-is dropped: both are identical). Images are ``<root>/scenes/<key>/image-<render key>.npy``,
-each written atomically. An entry that cannot be read is rebuilt.
+is dropped: both are identical). Images are ``<root>/scenes/<key>/image-<render key>.npy``
+and orbital DTM products ``dtm-<params key>.npz``, each written atomically. An entry that
+cannot be read is rebuilt.
 
 Root: the ``ROVER_MISSION_SCENE_CACHE`` environment variable (a folder, or ``off`` to disable),
 else ``$XDG_CACHE_HOME/rover-mission`` (``~/.cache/rover-mission``). A default-size scene takes
@@ -32,7 +33,7 @@ import shutil
 import time
 import uuid
 import weakref
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +41,8 @@ import numpy as np
 
 from planner.core.atomic import atomic_path
 from planner.core.errors import InputError
+from planner.core.frames import GridFrame
+from sim.scene.dtm import DTMParams, OrbitalDTM, orbital_dtm
 from sim.scene.generate import Hazard, Scene, SceneParams, generate_scene
 from sim.scene.pit import PitTruth
 from sim.scene.render import render_orbital
@@ -107,7 +110,8 @@ def default_root() -> Path | None:
 
 @dataclass
 class CacheStats:
-    """What a cache did in this process: hits and builds of scenes and images, seconds spent."""
+    """What a cache did in this process: hits and builds of scenes and of their images and
+    DTM products (counted together), seconds spent."""
 
     scene_hits: int = 0
     scene_builds: int = 0
@@ -203,6 +207,38 @@ class SceneCache:
         except OSError:
             pass  # a cache that cannot be written is only slower
         return img
+
+    # -- the orbital DTM product -------------------------------------------------------------
+
+    def dtm(self, scene: Scene, params: DTMParams | None = None) -> OrbitalDTM:
+        """``sim.scene.dtm.orbital_dtm(scene, params)`` (its default noise seed) read back, or
+        made and stored. Only for a scene this cache gave, like ``image``."""
+        p = params or DTMParams()
+        if self.root is None or scene not in _FROM_CACHE:
+            return orbital_dtm(scene, p)
+        p.validate()
+        path = self._dir(scene_key(scene.params)) / f"dtm-{_digest(asdict(p))[:16]}.npz"
+        if path.is_file():
+            try:
+                with np.load(path) as z:
+                    d = OrbitalDTM(z["elevation_m"], GridFrame(
+                        tuple(int(v) for v in z["shape"]), float(z["post_m"]),
+                        tuple(float(v) for v in z["center_xy_m"])), p, int(z["seed"]))
+                self.stats.image_hits += 1
+                return d
+            except (OSError, ValueError, KeyError):
+                pass
+        d = orbital_dtm(scene, p)
+        self.stats.image_builds += 1
+        try:
+            with atomic_path(path) as tmp:
+                np.savez(tmp, elevation_m=d.elevation_m, shape=np.array(d.frame.shape),
+                         post_m=np.float64(d.frame.mpp),
+                         center_xy_m=np.array(d.frame.center_xy_m, np.float64),
+                         seed=np.int64(d.seed))
+        except OSError:
+            pass
+        return d
 
     def _render(self, scene: Scene, angles: tuple[float, float, float, float]) -> np.ndarray:
         t0 = time.perf_counter()

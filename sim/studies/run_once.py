@@ -233,14 +233,15 @@ def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
         mission = mission.replace(illumination=Illumination(src.sun_elevation_deg,
                                                             src.sun_azimuth_deg))
     with _Stage(r, "plan", "plan_s"):
-        terrain = _planning_terrain(src, r, mpp, mission)
+        terrain = _planning_terrain(src, r, mpp, mission, spec.scene_cache)
         r.plan = plan_mission(r.image, mpp, mission, pit_center_px=spec.pit_center_px,
                               seed=spec.seed, progress=progress, log=log, source=source,
                               terrain=terrain)
 
 
 def _planning_terrain(src: BuiltinScene | GivenImage, r: RunResult, mpp: float,
-                      mission: MissionConfig) -> Terrain | None:
+                      mission: MissionConfig, scene_cache: str | None = None
+                      ) -> Terrain | None:
     """The orbital DTM the planner is given: a built-in scene's DTM product (made like a NAC
     stereo DTM from its surface, never the truth grid itself), a given image's ``--dem``, or
     none (a given image is then planned on photoclinometry when its sun is known)."""
@@ -253,9 +254,9 @@ def _planning_terrain(src: BuiltinScene | GivenImage, r: RunResult, mpp: float,
         if src.dem_path is None:
             return None
         return load_terrain(src.dem_path, GridFrame(r.image.shape[:2], mpp))
-    from sim.scene.dtm import orbital_dtm
+    from sim.scene.cache import SceneCache
 
-    d = orbital_dtm(r.scene)
+    d = SceneCache.from_option(scene_cache).dtm(r.scene)  # a cached scene's, read back
     return terrain_from_dem(d.elevation_m, d.frame.mpp, r.scene.frame, d.description)
 
 
