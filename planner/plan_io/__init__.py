@@ -11,10 +11,22 @@ file); ``load_plan`` rebuilds the ``Plan`` without re-planning, checking everyth
 The hazard regions are the 8-connected components of the hazard mask (their cells and
 outlines follow from it: ``HazardRegion.outline_px``); the costmap is rebuilt from the rover
 C-space (its only layer today); lengths and path costs are recomputed from the waypoints and
-the grid path, and a plan.json that disagrees with them is refused.
+the grid path, and a plan.json that disagrees with them is refused. ``provenance`` records
+what the plan was made from (``planner.plan_io.provenance``: scene parameters, or the image's
+and DEM's SHA-256) so that a plan is never driven on another world.
 """
 
-from planner.plan_io.read import load_plan
+from planner.plan_io.provenance import (
+    Provenance,
+    check_dem_file,
+    check_image_file,
+    check_scene,
+    file_sha256,
+    image_provenance,
+    read_provenance,
+    scene_provenance,
+)
+from planner.plan_io.read import load_plan, read_plan_document
 from planner.plan_io.write import (
     ARRAYS_FILE,
     PLAN_FILE,
@@ -26,4 +38,6 @@ from planner.plan_io.write import (
 )
 
 __all__ = ["ARRAYS_FILE", "PLAN_FILE", "PLAN_SCHEMA", "PLAN_SCHEMA_VERSION", "RASTERS",
-           "load_plan", "plan_document", "save_plan"]
+           "Provenance", "check_dem_file", "check_image_file", "check_scene", "file_sha256",
+           "image_provenance", "load_plan", "plan_document", "read_plan_document",
+           "read_provenance", "save_plan", "scene_provenance"]

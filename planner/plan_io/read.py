@@ -29,6 +29,7 @@ from planner.orbital.hazards import HazardMap, HazardRegion
 from planner.orbital.hazards.labelling import label_regions
 from planner.orbital.pit import pit_from_mask
 from planner.plan import Plan
+from planner.plan_io.provenance import read_provenance
 from planner.plan_io.write import (
     COSTMAP_LAYERS,
     LENGTH_TOLERANCE_M,
@@ -40,22 +41,56 @@ from planner.plan_io.write import (
 from planner.site import SiteMap
 from planner.waypoints import grid_length_m, polyline_length_m
 
+MAX_PLAN_BYTES = 256 * 2**20  # a real plan.json is a few MB (its SA trace)
+MAX_DEPTH = 16  # plan.json nests 4 deep; a deeper document is not one
+
 # ---------------------------------------------------------------------------------------------
 # reading: every defect is one InputError line naming plan.json and the field
 
 
-def load_plan(path: str | Path) -> Plan:
-    """The ``Plan`` of a plan folder (``path`` is its plan.json or the folder), rebuilt
-    without re-planning. Raises ``InputError`` naming plan.json and the field on any defect."""
+def _depth(doc: Any) -> int:
+    """Nesting depth of a JSON value (iterative: a hostile document cannot blow the stack)."""
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_DEPTH:
+            break
+        if isinstance(node, dict):
+            stack.extend((v, d + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, d + 1) for v in node if isinstance(v, dict | list))
+    return deepest
+
+
+def read_plan_document(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """plan.json (``path``: the file or its folder) parsed, with its size and nesting
+    bounded: ``(file, document)``; ``InputError`` naming the file otherwise."""
     p = Path(path)
     if p.is_dir():
         p = p / PLAN_FILE
     if not p.is_file():
         raise InputError(f"{p}: no such file; expected a plan.json written by save_plan")
+    if p.stat().st_size > MAX_PLAN_BYTES:
+        raise InputError(f"{p}: {p.stat().st_size:,} bytes is over {MAX_PLAN_BYTES:,}; not a "
+                         f"plan.json")
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: not valid JSON ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise InputError(f"{p}: nested too deep for a plan.json (limit {MAX_DEPTH})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{p}: document: expected a JSON object")
+    if _depth(doc) > MAX_DEPTH:
+        raise InputError(f"{p}: nested too deep for a plan.json (limit {MAX_DEPTH})")
+    return p, doc
+
+
+def load_plan(path: str | Path) -> Plan:
+    """The ``Plan`` of a plan folder (``path`` is its plan.json or the folder), rebuilt
+    without re-planning. Raises ``InputError`` naming plan.json and the field on any defect."""
+    p, doc = read_plan_document(path)
     return _Reader(p, doc).plan()
 
 
@@ -154,7 +189,7 @@ class _Reader:
         if schema != PLAN_SCHEMA:
             raise self.fail("schema", f"expected {PLAN_SCHEMA!r}, got {schema!r}")
         v = self.doc.get("schema_version")
-        if v != PLAN_SCHEMA_VERSION:
+        if type(v) is not int or v != PLAN_SCHEMA_VERSION:  # not 2.0, not true
             hint = ("; version 1 plans carry no rasters to read back: re-run the plan"
                     if v == 1 else "")
             raise self.fail("schema_version", f"expected {PLAN_SCHEMA_VERSION}, got {v!r}"
@@ -229,6 +264,10 @@ class _Reader:
 
     def plan(self) -> Plan:
         self.header()
+        read_provenance(self.doc, str(self.path))
+        # The simulator's own pointer to the rover map must be the raster read below.
+        if self.get("rover_map", dict) != self.get("rasters.rover_map", dict):
+            raise self.fail("rover_map", "expected the same file as rasters.rover_map")
         f = self.frame
         cfg = self.config()
         seed = self.number("seed", 0, 2**63 - 1, integer=True)

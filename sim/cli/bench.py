@@ -14,29 +14,32 @@ from typing import Any
 
 from planner.core.errors import InputError
 from sim.cli import COMMANDS
+from sim.cli._common import int_in, seed_int
 
 TITLE = "The paper's experiment (Lavin, Sec. IV, Table I, Figs. 5-6), reproduced and extended."
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from sim.studies.experiment import REPO
-
     p.add_argument("--small", action="store_true", help="the reduced experiment (2 images x 2 "
                    "SA seeds, 1280 m scene, 300 m requirement), as in the tests")
-    p.add_argument("--images", type=int, help="use only the first N of the 15 conditions")
-    p.add_argument("--sa-runs", type=int, help="SA runs per image (default 3)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--images", type=int_in(1, 1000),
+                   help="use only the first N of the 15 conditions")
+    p.add_argument("--sa-runs", type=int_in(1, 10_000), help="SA runs per image (default 3)")
+    p.add_argument("--workers", type=int_in(1, 1024), default=2,
+                   help="worker processes (default 2)")
     p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo traverses")
     p.add_argument("--sim-objectives", default=None,
                    help="objectives whose SA plans are simulated, comma-separated "
                         "(default deviation,at-least)")
-    p.add_argument("--sim-runs", type=int, help="simulate only the first N SA runs of each "
+    p.add_argument("--sim-runs", type=int_in(0, 10_000),
+                   help="simulate only the first N SA runs of each "
                    "image (default all)")
-    p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
-    p.add_argument("--out", help="folder for the CSV/JSON results (default "
-                   "logs/table1-<UTC time>)")
-    p.add_argument("--docs", default=str(REPO / "docs"),
-                   help="folder for results.md and figures/ (default the repo's docs/)")
+    p.add_argument("--seed", type=seed_int, default=0, help="scene seed (default 0)")
+    p.add_argument("--out", help="folder for the CSV/JSON results, relative to the current "
+                   "folder (default logs/table1-<UTC time>)")
+    p.add_argument("--docs", default="docs",
+                   help="folder for results.md and figures/, relative to the current folder "
+                   "(default docs/: run from the checkout to regenerate its docs)")
 
 
 def config_from_args(args: argparse.Namespace) -> Any:
@@ -64,10 +67,10 @@ def config_from_args(args: argparse.Namespace) -> Any:
 
 def main_from_args(args: argparse.Namespace, command: str | None = None) -> int:
     """Run, write, print where everything went."""
+    from sim.outputs import check_out_path
     from sim.studies.experiment import (
         OBJECTIVES,
         PAPER,
-        REPO,
         all_runs,
         fmt,
         run_experiment,
@@ -76,8 +79,12 @@ def main_from_args(args: argparse.Namespace, command: str | None = None) -> int:
     )
 
     cfg = config_from_args(args)
-    out = Path(args.out) if args.out else REPO / "logs" / \
+    # Both relative to the current folder: an installed package must never write into
+    # site-packages.
+    out = Path(args.out) if args.out else Path("logs") / \
         f"table1-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+    check_out_path(out)
+    check_out_path(Path(args.docs), "--docs")
     cmd = command or shlex.join(["python", *sys.argv])
 
     def say(msg: str) -> None:
@@ -99,7 +106,9 @@ def main_from_args(args: argparse.Namespace, command: str | None = None) -> int:
 
 def table1_main(argv: Sequence[str] | None = None) -> int:
     """``python bench/table1.py [options]``: the same as ``rover-mission bench table1``."""
-    p = argparse.ArgumentParser(prog="table1", description=TITLE)
+    from sim.cli import Parser
+
+    p = Parser(prog="table1", description=TITLE)
     add_arguments(p)
     args = p.parse_args(argv)
     try:

@@ -3,24 +3,31 @@ over a grid of scenes, plans and hidden-obstacle draws, on this machine's cores 
 cluster), an existing Dask cluster (--scheduler) or a plain loop (--workers 0). Results go to
 OUT/results.parquet (streamed as OUT/parts/*.parquet), OUT/summary.json and, for failed runs
 and a sample of passes, OUT/replays/<key>.rrd. Run the same command again to resume.
-Exit 0 when every task of the grid has a result, 1 otherwise."""
+Exit 0 when every task of the grid has a result, 1 otherwise, 130 when interrupted.
+
+A Dask scheduler (--scheduler) and its workers are trusted code: results come back as
+pickles, and unpickling runs whatever the sender chose. Connect only to a cluster you control,
+over TLS (--tls-ca-file, --tls-cert, --tls-key) when it is not on this machine."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from typing import Any
 
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.cli import COMMANDS
-from sim.cli._common import run_dir, say
+from sim.cli._common import existing_file, finite_float, int_in, nonneg_float, run_dir, say
 
 
-def _list(cast: type) -> Any:
+def _list(cast: Any) -> Any:
     def parse(text: str) -> tuple:
         try:
             vals = tuple(cast(v) for v in text.split(",") if v.strip())
+            if cast is float and not all(math.isfinite(v) for v in vals):
+                raise ValueError
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"expected a comma list of {cast.__name__}, got {text!r}") from None
@@ -33,7 +40,8 @@ def _list(cast: type) -> Any:
 def register(sub: Any) -> None:
     p = sub.add_parser("campaign", help=COMMANDS["campaign"],
                        description=__doc__)
-    p.add_argument("--spec", metavar="TOML", help="campaign file ([grid], [scene], [mission], "
+    p.add_argument("--spec", metavar="TOML", type=existing_file,
+                   help="campaign file ([grid], [scene], [mission], "
                    "[sim], [run]); options given here override it")
     g = p.add_argument_group("grid (comma lists; the product is run)")
     g.add_argument("--scene-seeds", type=_list(int), help="built-in scene seeds (default 0)")
@@ -48,30 +56,43 @@ def register(sub: Any) -> None:
     g.add_argument("--optimizers", type=_list(str), help="field, sa, exhaustive (default field)")
     g.add_argument("--hidden-rocks", type=_list(int), metavar="N",
                    help="rocks put on the route per run (default 3)")
-    g.add_argument("--draws", type=int, metavar="N",
+    g.add_argument("--draws", type=int_in(1, 10**15), metavar="N",
                    help="hidden-rock draws per plan: draw seeds 0..N-1 (default 1)")
     g.add_argument("--draw-seeds", type=_list(int), help="explicit draw seeds (instead of --draws)")
     c = p.add_argument_group("constants")
-    c.add_argument("--extent-m", type=float, help="scene side in metres (default 2560)")
-    c.add_argument("--mpp", type=float, help="scene metres per pixel (default 1)")
-    c.add_argument("--requirement-m", type=float, help="traverse requirement (default 550)")
+    c.add_argument("--extent-m", type=finite_float, help="scene side in metres (default 2560)")
+    c.add_argument("--mpp", type=finite_float, help="scene metres per pixel (default 1)")
+    c.add_argument("--requirement-m", type=finite_float, help="traverse requirement (default 550)")
     c.add_argument("--band", metavar="INNER,OUTER", help="LZ band radii in metres "
                    "(default 250,750)")
-    c.add_argument("--candidates", type=int, help="LZ candidates (default 10000)")
+    c.add_argument("--candidates", type=int_in(1, 1_000_000), help="LZ candidates (default 10000)")
     e = p.add_argument_group("engine (not part of the task keys)")
-    e.add_argument("--workers", type=int, help="local Dask worker processes (default 2; 0 = "
+    e.add_argument("--workers", type=int_in(0, 1024),
+                   help="local Dask worker processes (default 2; 0 = "
                    "serial loop in this process)")
     e.add_argument("--engine", choices=("dask", "serial"), help="default dask")
     e.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                   help="use an existing Dask cluster instead of starting one")
-    e.add_argument("--timeout-s", type=float, help="wall-clock limit per task, 0 = none "
+                   help="use an existing Dask cluster instead of starting one; the scheduler "
+                   "is trusted code (results are pickles): connect only to your own, with "
+                   "TLS off this machine")
+    e.add_argument("--tls-ca-file", metavar="PEM", type=existing_file,
+                   help="Dask TLS: certificate authority of the cluster")
+    e.add_argument("--tls-cert", metavar="PEM", type=existing_file,
+                   help="Dask TLS: this client's certificate")
+    e.add_argument("--tls-key", metavar="PEM", type=existing_file,
+                   help="Dask TLS: this client's private key")
+    e.add_argument("--retry", type=int_in(0, 100), metavar="N",
+                   help="run a task that timed out or errored up to N more times (also the "
+                   "ones a previous run recorded so; default 0)")
+    e.add_argument("--timeout-s", type=nonneg_float, help="wall-clock limit per task, 0 = none "
                    "(default 900)")
-    e.add_argument("--max-tasks", type=int, metavar="N",
+    e.add_argument("--max-tasks", type=int_in(0, 10**15), metavar="N",
                    help="run at most N new tasks, then stop (resume by running again)")
-    e.add_argument("--replay-sample", type=float, metavar="FRACTION",
+    e.add_argument("--replay-sample", type=finite_float, metavar="FRACTION",
                    help="fraction of passed runs that also get a replay (default 0.1; "
                    "failed runs always do)")
-    e.add_argument("--flush-every", type=int, metavar="N", help="rows per part file (default 1)")
+    e.add_argument("--flush-every", type=int_in(1, 10**6), metavar="N",
+                   help="rows per part file (default 1)")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.add_argument("--dry-run", action="store_true", help="list the grid size and exit")
     p.add_argument("--out", help="campaign folder (default logs/campaign-<time>); give an "
@@ -92,9 +113,7 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     if args.draws is not None:
         if args.draw_seeds is not None:
             raise InputError("give --draws or --draw-seeds, not both")
-        if args.draws < 1:
-            raise InputError(f"--draws: expected >= 1, got {args.draws}")
-        cli["draw_seeds"] = tuple(range(args.draws))
+        cli["draw_seeds"] = range(args.draws)  # lazy: never a list of 10^8 seeds
     grid_kw.update({k: v for k, v in cli.items() if v is not None})
     mission = dict(grid_kw.get("mission", {}))
     if args.requirement_m is not None:
@@ -116,7 +135,9 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     grid = CampaignGrid(**grid_kw)
     for k, v in (("timeout_s", args.timeout_s), ("replay_sample", args.replay_sample),
                  ("workers", args.workers), ("scheduler", args.scheduler),
-                 ("flush_every", args.flush_every), ("engine", args.engine)):
+                 ("flush_every", args.flush_every), ("engine", args.engine),
+                 ("retry", args.retry), ("tls_ca_file", args.tls_ca_file),
+                 ("tls_cert", args.tls_cert), ("tls_key", args.tls_key)):
         if v is not None:
             run[k] = v
     fields = {f.name for f in dataclasses.fields(EngineOptions)}
@@ -126,14 +147,16 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
 
 
 def main(args: argparse.Namespace) -> int:
-    from sim.studies.campaign import expand_grid, format_summary, run_campaign
+    from sim.studies.campaign import format_summary, run_campaign
+    from sim.studies.campaign.grid import iter_tasks, unique_size, validate_grid
 
     grid, opts = build(args)
-    tasks = expand_grid(grid)
-    if args.dry_run:
-        say(f"campaign: {len(tasks)} tasks (grid {grid.size})")
+    validate_grid(grid)
+    if args.dry_run:  # counted, not expanded: bounded memory and time for any grid
+        say(f"campaign: {unique_size(grid)} tasks (grid {grid.size})")
         return 0
-    out = run_dir(args.out, "campaign")
+    tasks = iter_tasks(grid, validate=False)
+    out = run_dir(args.out, "campaign")  # locked; an existing campaign folder is resumed
     run = run_campaign(tasks, out, opts, log=say)
     say(format_summary(run.summary))
     say(f"this run: {run.ran} tasks run, {run.skipped} already done"

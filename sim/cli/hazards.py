@@ -21,7 +21,16 @@ from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from planner.orbital.hazards.params import HazardParams
 from sim.cli import COMMANDS
-from sim.cli._common import positive_float, run_dir, say
+from sim.cli._common import (
+    HAZARD_OUTPUTS,
+    add_overwrite,
+    check_out,
+    existing_file,
+    finite_float,
+    positive_float,
+    run_dir,
+    say,
+)
 
 if TYPE_CHECKING:
     from planner.orbital.hazards import HazardMap
@@ -29,7 +38,8 @@ if TYPE_CHECKING:
 
 def register(sub: Any) -> None:
     p = sub.add_parser("hazards", help=COMMANDS["hazards"], description=__doc__)
-    p.add_argument("image", help="orbital image (PNG, GeoTIFF, JPEG2000; 8 or 16 bit)")
+    p.add_argument("image", type=existing_file,
+                   help="orbital image (PNG, GeoTIFF, JPEG2000; 8 or 16 bit)")
     p.add_argument("--mpp", type=positive_float,
                    help="metres per pixel (required unless the image is a GeoTIFF with a scale)")
     p.add_argument("--min-diameter", type=positive_float, default=HazardParams.min_diameter_m,
@@ -37,13 +47,14 @@ def register(sub: Any) -> None:
     p.add_argument("--max-diameter", type=positive_float, default=HazardParams.max_diameter_m,
                    metavar="M", help="features wider than this are terrain, not obstacles "
                    "(default %(default)s)")
-    p.add_argument("--sun-elevation", type=float, default=None, metavar="DEG",
+    p.add_argument("--sun-elevation", type=finite_float, default=None, metavar="DEG",
                    help="sun elevation in degrees, from the image's metadata (e.g. 90 - LROC's "
                    "incidence angle): keeps only features whose shading implies a steep wall")
-    p.add_argument("--sun-azimuth", type=float, default=None, metavar="DEG",
+    p.add_argument("--sun-azimuth", type=finite_float, default=None, metavar="DEG",
                    help="sun azimuth, degrees clockwise from image up, for the kind guess "
                    "(default: estimated from the image)")
     p.add_argument("--out", help="output folder (default logs/hazards-<time>)")
+    add_overwrite(p)
     p.set_defaults(func=main)
 
 
@@ -98,12 +109,23 @@ def main(args: Any) -> int:
     from planner.core.raster import load_image
     from planner.orbital.hazards import detect_hazards
 
+    check_out(args.out)
     sun = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
+    if args.min_diameter >= args.max_diameter:
+        raise InputError(f"--min-diameter {args.min_diameter:g} m: expected less than "
+                         f"--max-diameter {args.max_diameter:g} m")
     img = load_image(args.image, args.mpp)
-    params = HazardParams(min_diameter_m=args.min_diameter, max_diameter_m=args.max_diameter,
+    # No feature is wider than the image: a larger limit means "drop none" (and a huge one
+    # would overflow MSER's area bound).
+    diag_m = float(np.hypot(*img.shape)) * img.mpp
+    max_d = min(args.max_diameter, diag_m)
+    if args.min_diameter >= max_d:
+        raise InputError(f"--min-diameter {args.min_diameter:g} m: expected less than the "
+                         f"image's {diag_m:.0f} m diagonal ({args.image})")
+    params = HazardParams(min_diameter_m=args.min_diameter, max_diameter_m=max_d,
                           sun_elevation_deg=sun.sun_elevation_deg,
                           sun_azimuth_deg=sun.sun_azimuth_deg)
-    out = run_dir(args.out, "hazards")
+    out = run_dir(args.out, "hazards", HAZARD_OUTPUTS, args.overwrite)
     say(f"hazards: {img.source} ({img.shape[1]} x {img.shape[0]} px, {img.mpp:g} m/px)")
     t0 = time.perf_counter()
     hm = detect_hazards(img.pixels, img.mpp, params)

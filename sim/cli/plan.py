@@ -12,7 +12,18 @@ from typing import TYPE_CHECKING, Any
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.cli import COMMANDS
-from sim.cli._common import parse_xy, positive_float, run_dir, say
+from sim.cli._common import (
+    PLAN_OUTPUTS,
+    add_overwrite,
+    check_out,
+    existing_file,
+    finite_float,
+    parse_xy,
+    positive_float,
+    run_dir,
+    say,
+    seed_int,
+)
 
 if TYPE_CHECKING:  # the heavy modules load when a command runs, not for --help
     from sim.studies.run_once import RunResult, RunSpec
@@ -24,7 +35,8 @@ OBJECTIVE_CHOICES = ("at-least", "deviation")
 
 
 def add_plan_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("image", nargs="?", help="orbital image (PNG, GeoTIFF, JPEG2000); "
+    p.add_argument("image", nargs="?", type=existing_file,
+                   help="orbital image (PNG, GeoTIFF, JPEG2000); "
                    "omit to plan on the built-in default scene")
     p.add_argument("--mpp", type=positive_float, help="metres per pixel (required unless the "
                    "image is a GeoTIFF with a pixel scale)")
@@ -35,16 +47,18 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--optimizer", choices=OPTIMIZER_CHOICES, help="default from the config: field")
     p.add_argument("--objective", choices=OBJECTIVE_CHOICES,
                    help="default from the config: at-least")
-    p.add_argument("--config", help="mission config TOML (requirement, band, footprints, SA, "
+    p.add_argument("--config", type=existing_file,
+                   help="mission config TOML (requirement, band, footprints, SA, "
                    "[hazards], [illumination])")
-    p.add_argument("--seed", type=int, default=0, help="seed for LZ sampling and SA (default 0)")
-    p.add_argument("--scene-seed", type=int, default=0,
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed for LZ sampling and SA (default 0)")
+    p.add_argument("--scene-seed", type=seed_int, default=0,
                    help="seed of the built-in scene when no image is given (default 0)")
-    p.add_argument("--sun-elevation", type=float, metavar="DEG",
+    p.add_argument("--sun-elevation", type=finite_float, metavar="DEG",
                    help="sun elevation in degrees: of the built-in scene's rendering (default "
                    f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (from its metadata; "
                    "sharpens hazard detection and drives photoclinometry in run/simulate)")
-    p.add_argument("--sun-azimuth", type=float, metavar="DEG",
+    p.add_argument("--sun-azimuth", type=finite_float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
     p.add_argument("--no-replay", action="store_true",
@@ -56,6 +70,7 @@ def register(sub: Any) -> None:
                        description=__doc__)
     add_plan_arguments(p)
     p.add_argument("--out", help="output folder (default logs/plan-<time>)")
+    add_overwrite(p)
     p.set_defaults(func=main)
 
 
@@ -66,6 +81,7 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     from planner.core.frames import GridFrame
     from planner.core.illumination import Illumination
     from planner.core.raster import load_image
+    from planner.plan_io import image_provenance, scene_provenance
     from sim.studies.run_once import BuiltinScene, GivenImage, RunSpec, SimOptions
 
     cfg = load_config(args.config)
@@ -86,10 +102,10 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         az = DEFAULT_SUN_AZIMUTH_DEG if args.sun_azimuth is None else args.sun_azimuth
         Illumination(elev, az)  # validates the angles before any work
         params = SceneParams(seed=args.scene_seed)
+        params.validate()
         source = BuiltinScene(params, sun_elevation_deg=elev, sun_azimuth_deg=az)
         frame = GridFrame((round(params.extent_m / params.mpp),) * 2, params.mpp)
-        provenance: dict[str, Any] = {"builtin_scene": {
-            "seed": args.scene_seed, "sun_elevation_deg": elev, "sun_azimuth_deg": az}}
+        provenance: dict[str, Any] = scene_provenance(params.to_dict(), elev, az)
     else:
         img = load_image(args.image, args.mpp)
         sun = Illumination(args.sun_elevation, args.sun_azimuth)
@@ -99,8 +115,8 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
                             dem_path=getattr(args, "dem", None))
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
-        provenance = {"image": {"path": str(Path(args.image).resolve()), "mpp": img.mpp,
-                                "mpp_from": img.mpp_from}}
+        provenance = image_provenance(args.image, img.mpp, img.mpp_from,
+                                      getattr(args, "dem", None))
     if centre_m is not None:
         centre = tuple(float(v) for v in frame.m_to_px(centre_m))
     provenance["pit_center_px"] = None if centre is None else [float(v) for v in centre]
@@ -136,8 +152,9 @@ def write_replay(path: Path, result: RunResult, recording_id: str) -> Path:
 def main(args: argparse.Namespace) -> int:
     from sim.studies.run_once import run_once
 
+    check_out(args.out)
     spec, provenance = run_spec(args, with_sim=False)
-    out = run_dir(args.out, "plan")
+    out = run_dir(args.out, "plan", PLAN_OUTPUTS, args.overwrite)
     say(f"planning: optimizer {spec.mission.optimizer}, objective {spec.mission.objective}, "
         f"requirement {spec.mission.requirement_m:g} m")
     result = run_once(spec, log=say, progress=True)

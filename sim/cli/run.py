@@ -9,7 +9,7 @@ import argparse
 from typing import Any
 
 from sim.cli import COMMANDS
-from sim.cli._common import run_dir, say
+from sim.cli._common import PLAN_OUTPUTS, SIM_OUTPUTS, add_overwrite, check_out, run_dir, say
 from sim.cli.plan import add_plan_arguments, run_spec, write_plan, write_replay
 from sim.cli.simulate import add_sim_arguments, write_results
 
@@ -20,14 +20,16 @@ def register(sub: Any) -> None:
     add_plan_arguments(p)  # includes --seed, used for the plan and the hidden rocks
     add_sim_arguments(p, with_seed=False)
     p.add_argument("--out", help="run folder (default logs/run-<time>)")
+    add_overwrite(p)
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     from sim.studies.run_once import RunResult, run_once
 
+    check_out(args.out)
     spec, provenance = run_spec(args, with_sim=True)
-    out = run_dir(args.out, "run")
+    out = run_dir(args.out, "run", PLAN_OUTPUTS + SIM_OUTPUTS, args.overwrite)
     say(f"planning: optimizer {spec.mission.optimizer}, objective {spec.mission.objective}, "
         f"requirement {spec.mission.requirement_m:g} m")
     saved: dict[str, str] = {}
@@ -43,6 +45,6 @@ def main(args: argparse.Namespace) -> int:
 
     result = run_once(spec, log=say, progress=True, on_stage=on_stage)
     code = write_results(result, out)
-    if not args.no_replay:
+    if not args.no_replay:  # also after an interrupted drive: the replay shows how far it got
         write_replay(out / "mission.rrd", result, saved["recording_id"])
     return code

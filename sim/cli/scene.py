@@ -11,6 +11,7 @@ from pathlib import Path
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.cli import COMMANDS
+from sim.cli._common import finite_float, run_dir, seed_int
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,21 +21,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and render its orbital image. Default sun: a Lacus Mortis morning, "
         f"{DEFAULT_SUN_ELEVATION_DEG:g} deg high at azimuth {DEFAULT_SUN_AZIMUTH_DEG:g} deg "
         "(clockwise from north, toward the sun).")
-    sub.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
-    sub.add_argument("--sun-elevation", type=float, default=DEFAULT_SUN_ELEVATION_DEG,
+    sub.add_argument("--seed", type=seed_int, default=0, help="scene seed (default 0)")
+    sub.add_argument("--sun-elevation", type=finite_float, default=DEFAULT_SUN_ELEVATION_DEG,
                      metavar="DEG", help="sun elevation in degrees, 0.5..90 (default %(default)g)")
-    sub.add_argument("--sun-azimuth", type=float, default=DEFAULT_SUN_AZIMUTH_DEG, metavar="DEG",
+    sub.add_argument("--sun-azimuth", type=finite_float, default=DEFAULT_SUN_AZIMUTH_DEG,
+                     metavar="DEG",
                      help="azimuth toward the sun, degrees clockwise from north "
                      "(default %(default)g)")
-    sub.add_argument("--off-nadir", type=float, default=0.0, metavar="DEG",
+    sub.add_argument("--off-nadir", type=finite_float, default=0.0, metavar="DEG",
                      help="camera emission angle, 0..45 degrees (default 0, nadir)")
-    sub.add_argument("--view-azimuth", type=float, default=0.0, metavar="DEG",
+    sub.add_argument("--view-azimuth", type=finite_float, default=0.0, metavar="DEG",
                      help="azimuth the camera looks along when off nadir (default 0)")
-    sub.add_argument("--mpp", type=float, default=1.0, metavar="M",
+    sub.add_argument("--mpp", type=finite_float, default=1.0, metavar="M",
                      help="metres per pixel, 0.5..4 (default 1)")
-    sub.add_argument("--extent", type=float, default=2560.0, metavar="M",
+    sub.add_argument("--extent", type=finite_float, default=2560.0, metavar="M",
                      help="side of the square site in metres (default 2560)")
-    sub.add_argument("--out", type=Path, default=None, metavar="DIR",
+    sub.add_argument("--out", default=None, metavar="DIR",
                      help="output folder (default logs/scene-seed<N>/)")
     sub.set_defaults(func=run)
 
@@ -50,7 +52,10 @@ def run(args: argparse.Namespace) -> int:
     params = dataclasses.replace(SceneParams(), seed=args.seed, mpp=args.mpp,
                                  extent_m=args.extent)
     params.validate()
-    out = args.out if args.out is not None else Path("logs") / f"scene-seed{args.seed}"
+    out = Path(args.out) if args.out is not None else Path("logs") / f"scene-seed{args.seed}"
+    from sim.outputs import check_out_path
+
+    check_out_path(out)
     print(f"scene: seed {args.seed}, {args.extent:g} m at {args.mpp:g} m/px")
     t = time.perf_counter()
     scene = generate_scene(params, progress=lambda line: print(f"  {line}", flush=True))
@@ -63,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
     t = time.perf_counter()
     sun = {"elevation_deg": args.sun_elevation, "azimuth_deg": args.sun_azimuth,
            "off_nadir_deg": args.off_nadir, "view_azimuth_deg": args.view_azimuth}
+    # Locked while written (a second writer is refused); a scene folder is rewritten whole
+    # (the same seed and options give the same scene), so its files are not "stale".
+    out = run_dir(str(out), "scene")
     paths = save_scene(scene, out, image=image, sun=sun)
     print(f"  wrote {len(paths)} files in {time.perf_counter() - t:.1f} s")
     print(f"scene written to {out}/ ({', '.join(sorted(paths))})")

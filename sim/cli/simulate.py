@@ -6,13 +6,24 @@ re-made; its replay shares the plan's recording id."""
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from planner.core.errors import InputError
 from sim.cli import COMMANDS
-from sim.cli._common import run_dir, say
+from sim.cli._common import (
+    SIM_OUTPUTS,
+    add_overwrite,
+    check_out,
+    existing_dir,
+    existing_file,
+    finite_float,
+    int_in,
+    run_dir,
+    say,
+    seed_int,
+    show_verdict,
+)
 
 if TYPE_CHECKING:
     from planner.plan import Plan
@@ -23,13 +34,14 @@ NO_TERRAIN = ("simulate needs terrain: --scene DIR for a synthetic scene, --dem 
 
 
 def add_sim_arguments(p: argparse.ArgumentParser, with_seed: bool = True) -> None:
-    p.add_argument("--hidden-rocks", type=int, default=3, metavar="N",
+    p.add_argument("--hidden-rocks", type=int_in(0, 1000), default=3, metavar="N",
                    help="rocks put on the planned route to exercise replanning (default 3)")
-    p.add_argument("--dem", metavar="FILE", help="for a plan on a real image: a co-registered "
+    p.add_argument("--dem", metavar="FILE", type=existing_file,
+                   help="for a plan on a real image: a co-registered "
                    "elevation GeoTIFF (e.g. an LROC NAC DTM); without it the terrain comes from "
                    "the image by photoclinometry")
     if with_seed:
-        p.add_argument("--seed", type=int, default=0,
+        p.add_argument("--seed", type=seed_int, default=0,
                        help="seed for the hidden rocks (default 0)")
 
 
@@ -38,28 +50,30 @@ def register(sub: Any) -> None:
                        description=__doc__)
     p.add_argument("plan", help="plan.json written by 'rover-mission plan' (its rasters beside "
                    "it), or the plan's folder")
-    p.add_argument("--scene", metavar="DIR", help="scene folder written by 'rover-mission "
+    p.add_argument("--scene", metavar="DIR", type=existing_dir,
+                   help="scene folder written by 'rover-mission "
                    "scene' (default: regenerate the built-in scene the plan names)")
     add_sim_arguments(p)
-    p.add_argument("--sun-elevation", type=float, metavar="DEG", help="for photoclinometry of a "
+    p.add_argument("--sun-elevation", type=finite_float, metavar="DEG",
+                   help="for photoclinometry of a "
                    "real image: the sun elevation of the image (default: the plan's)")
-    p.add_argument("--sun-azimuth", type=float, metavar="DEG", help="for photoclinometry: sun "
+    p.add_argument("--sun-azimuth", type=finite_float, metavar="DEG",
+                   help="for photoclinometry: sun "
                    "azimuth, degrees clockwise from image up (north) (default: the plan's)")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
     p.add_argument("--out", help="output folder (default logs/sim-<time>)")
+    add_overwrite(p)
     p.set_defaults(func=main)
 
 
 def read_plan(plan_path: str | Path) -> tuple[Plan, dict[str, Any]]:
     """The plan read back (``planner.plan_io.load_plan``, which checks it) and its plan.json
     document (for the provenance and the recording id)."""
-    from planner.plan_io import PLAN_FILE, load_plan
+    from planner.plan_io import load_plan, read_plan_document
 
-    path = Path(plan_path)
-    plan = load_plan(path)
-    doc_path = path / PLAN_FILE if path.is_dir() else path
-    return plan, json.loads(doc_path.read_text(encoding="utf-8"))
+    _, doc = read_plan_document(plan_path)
+    return load_plan(plan_path), doc
 
 
 def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
@@ -68,34 +82,40 @@ def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
     """The world the plan is driven on, as a ``RunResult`` holding the plan, the image (for
     the replay) and the mission inputs: on the truth scene (``scene_dir``, or the built-in
     scene the provenance names), or for a real image on ``dem`` or on photoclinometry under
-    the sun given here or recorded in the plan."""
+    the sun given here or recorded in the plan. The world must be the plan's
+    (``planner.plan_io.provenance``): another scene, image or DEM is an ``InputError``."""
+    from planner.plan_io import check_dem_file, check_image_file, read_provenance
     from sim.episode import inputs_from_plan, inputs_from_terrain
     from sim.studies.run_once import BuiltinScene, RunResult, build_scene, render_image
 
-    prov = doc.get("provenance") or {}
-    if not isinstance(prov, dict):
-        raise InputError("plan.json: provenance must be an object naming the image or scene")
+    prov = read_provenance(doc)
     r = RunResult(plan=plan)
     if scene_dir is not None:
         from sim.scene import load_scene
 
         r.scene, r.image, _ = load_scene(scene_dir)
+        _check_scene(prov, scene_dir, r.scene)
         say(f"scene: {scene_dir}")
-    elif "builtin_scene" in prov:
+    elif prov.kind == "builtin_scene":
         from sim.scene import SceneParams
 
-        b = prov["builtin_scene"]
-        src = BuiltinScene(SceneParams(seed=int(b["seed"])), float(b["sun_elevation_deg"]),
-                           float(b["sun_azimuth_deg"]))
-        say(f"scene: built-in, seed {int(b['seed'])} (regenerated from the plan's provenance)")
+        try:
+            params = (SceneParams(seed=prov.scene_seed) if prov.scene_params is None
+                      else SceneParams.from_dict(prov.scene_params))
+            params.validate()
+        except (TypeError, ValueError, KeyError) as exc:
+            raise InputError(f"plan.json: provenance.builtin_scene.params: {exc}") from None
+        src = BuiltinScene(params, prov.sun_elevation_deg, prov.sun_azimuth_deg)
+        say(f"scene: built-in, seed {params.seed} (regenerated from the plan's provenance)")
         r.scene = build_scene(src)
         r.image = render_image(r.scene, src)
-    elif "image" in prov:
+    elif prov.kind == "image":
         from planner.core.raster import load_image
 
-        img = load_image(prov["image"]["path"], prov["image"].get("mpp"))
+        img = load_image(check_image_file(prov), prov.image.get("mpp"))
         r.image = img.pixels
-        r.inputs = inputs_from_terrain(plan, *_terrain(plan, img.pixels, dem,
+        r.inputs = inputs_from_terrain(plan, *_terrain(plan, img.pixels,
+                                                       check_dem_file(prov, dem),
                                                        sun_elevation_deg, sun_azimuth_deg))
         say(f"terrain: {r.inputs.terrain_source}")
         return r
@@ -103,6 +123,14 @@ def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
         raise InputError(NO_TERRAIN)
     r.inputs = inputs_from_plan(plan, r.scene)
     return r
+
+
+def _check_scene(prov: Any, scene_dir: str, scene: Any) -> None:
+    """The scene folder must be the plan's world (its parameters, or the plan's image)."""
+    from planner.plan_io import check_scene
+
+    d = Path(scene_dir)
+    check_scene(prov, d, scene.params.to_dict(), [d / "image.png", d / "image.tif"])
 
 
 def _terrain(plan: Plan, image: Any, dem: str | None, sun_elevation_deg: float | None,
@@ -128,7 +156,9 @@ def _terrain(plan: Plan, image: Any, dem: str | None, sun_elevation_deg: float |
 
 def write_results(result: RunResult, out: Path) -> int:
     """report.json and track.npz into ``out``; print the verdict, the replans and where the
-    files went. Exit code 0 when the run passed, 1 when it did not."""
+    files went. Exit code 0 when the run passed, 130 when it was interrupted (Ctrl-C, a stop
+    signal), 1 when it failed."""
+    from sim.interrupts import EXIT_INTERRUPTED
     from sim.report import write_track
 
     m = result.mission
@@ -136,15 +166,18 @@ def write_results(result: RunResult, out: Path) -> int:
     a = rep.arena
     say(f"arena: {a['hfield_shape'][1]} x {a['hfield_shape'][0]} cells at {a['hfield_mpp']:g} m, "
         f"{a['rock_geoms']} rock geoms; setup {a['setup_wall_s']:.2f} s")
-    paths = {"report": rep.write(out / "report.json"),
-             "track": write_track(out / "track.npz", m.steps, m.rays, m.routes)}
-    say(rep.summary())
+    # The verdict first: a disk that refuses the files must not hide it.
+    show_verdict(rep.summary())
     for r in rep.replans:
         say(f"  replan t {r.t_s:7.1f} s at ({r.x_m:.1f}, {r.y_m:.1f}) m: {r.reason}, "
             f"remaining {r.old_remaining_m:.1f} -> {r.new_remaining_m:.1f} m, "
             f"{r.expanded} expanded")
+    paths = {"report": rep.write(out / "report.json"),
+             "track": write_track(out / "track.npz", m.steps, m.rays, m.routes)}
     for name, p in paths.items():
         say(f"{name:>12}: {p}")
+    if rep.verdict == "interrupted":
+        return EXIT_INTERRUPTED
     return 0 if rep.passed else 1
 
 
@@ -153,9 +186,10 @@ def main(args: argparse.Namespace) -> int:
     from sim.replay_data import plan_recording_id
     from sim.studies.run_once import SimOptions, drive
 
+    check_out(args.out)
     plan, doc = read_plan(args.plan)
     result = plan_world(plan, doc, args.scene, args.dem, args.sun_elevation, args.sun_azimuth)
-    out = run_dir(args.out, "sim")
+    out = run_dir(args.out, "sim", SIM_OUTPUTS, args.overwrite)
     inputs = result.inputs
     say(f"simulation: {len(inputs.waypoints_m)} waypoints, {inputs.planned_length_m:.1f} m "
         f"planned, {args.hidden_rocks} hidden rocks on the route (seed {args.seed})")

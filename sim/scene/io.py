@@ -88,10 +88,22 @@ def _write_table(path: Path, table: np.ndarray) -> Path:
 
 
 def _read_table(path: Path, dtype: np.dtype) -> np.ndarray:
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    """A CSV table written by ``_write_table``; a bad row is an ``InputError`` naming the
+    file and the line (not a NumPy traceback)."""
     names = dtype.names or ()
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64)
+    except (ValueError, IndexError) as exc:
+        detail = " ".join(str(exc).split())[:160]
+        raise InputError(f"{path}: not a table of numbers with columns {','.join(names)} "
+                         f"({detail})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text table") from None
     if data.size and data.shape[1] != len(names):
         raise InputError(f"{path}: expected columns {','.join(names)}")
+    if data.size and not np.isfinite(data).all():
+        row = int(np.nonzero(~np.isfinite(data).all(axis=1))[0][0])
+        raise InputError(f"{path}: line {row + 2} holds a value that is not finite")
     out = np.zeros(data.shape[0] if data.size else 0, dtype=dtype)
     for i, n in enumerate(names):
         if out.size:

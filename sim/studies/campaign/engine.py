@@ -7,10 +7,12 @@ from __future__ import annotations
 import math
 import os
 import queue
+import re
+import socket
 import time
 import uuid
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +32,13 @@ class EngineOptions:
     ``scheduler``); ``scheduler``: address of an existing cluster; ``max_tasks``: run at most
     this many new tasks, then stop (resume later); ``flush_every``: rows per part file;
     ``backstop_s``: client-side limit per task beyond the in-task guard (default 2 x timeout
-    + 60 s), for a task stuck in compiled code."""
+    + 60 s), for a task stuck in compiled code; ``retry``: run a task whose row says it
+    timed out or errored up to this many more times (in this run, and on a resume);
+    ``tls_*``: Dask TLS (``distributed.security.Security``) for ``scheduler``: the CA file,
+    this client's certificate and key (PEM paths).
+
+    A Dask scheduler and its workers are trusted code: results come back as pickles, and
+    unpickling runs whatever the sender chose. Connect only to a cluster you control."""
 
     engine: str = "dask"
     workers: int = 2
@@ -42,8 +50,13 @@ class EngineOptions:
     progress: bool = True
     cache_plans: bool = True
     backstop_s: float | None = None
+    retry: int = 0
+    tls_ca_file: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
 
     def __post_init__(self) -> None:
+        _types(self)
         if self.engine not in ("dask", "serial"):
             raise InputError(f"--engine: expected dask or serial, got {self.engine!r}")
         if self.workers < 0:
@@ -58,8 +71,78 @@ class EngineOptions:
             raise InputError(f"--max-tasks: expected >= 0, got {self.max_tasks}")
         if self.flush_every < 1:
             raise InputError(f"--flush-every: expected >= 1, got {self.flush_every}")
-        if self.scheduler is not None and not self.scheduler.strip():
-            raise InputError("--scheduler: expected an address like tcp://HOST:8786")
+        if self.retry < 0 or self.retry > 100:
+            raise InputError(f"--retry: expected 0..100, got {self.retry}")
+        if self.scheduler is not None:
+            check_scheduler_address(self.scheduler)
+        tls = (self.tls_ca_file, self.tls_cert, self.tls_key)
+        if any(v is not None for v in tls):
+            if not all(v is not None for v in tls):
+                raise InputError("--tls-ca-file, --tls-cert and --tls-key go together")
+            if self.scheduler is None:
+                raise InputError("--tls-ca-file/--tls-cert/--tls-key need --scheduler "
+                                 "tls://HOST:PORT")
+            for opt, v in (("--tls-ca-file", self.tls_ca_file), ("--tls-cert", self.tls_cert),
+                           ("--tls-key", self.tls_key)):
+                if not os.path.isfile(str(v)):
+                    raise InputError(f"{opt} {v}: no such file")
+        if self.scheduler is not None and self.scheduler.startswith("tls://") \
+                and self.tls_ca_file is None:
+            raise InputError(f"--scheduler {self.scheduler}: a tls:// scheduler needs "
+                             f"--tls-ca-file, --tls-cert and --tls-key")
+
+
+_OPTION_TYPES = {"engine": (str,), "workers": (int,), "scheduler": (str, type(None)),
+                 "timeout_s": (int, float), "replay_sample": (int, float),
+                 "max_tasks": (int, type(None)), "flush_every": (int,), "progress": (bool,),
+                 "cache_plans": (bool,), "backstop_s": (int, float, type(None)),
+                 "retry": (int,), "tls_ca_file": (str, type(None)),
+                 "tls_cert": (str, type(None)), "tls_key": (str, type(None))}
+
+
+def _types(o: EngineOptions) -> None:
+    """A wrong type (``workers = "two"`` in a spec) as an ``InputError`` naming the setting."""
+    for name, kinds in _OPTION_TYPES.items():
+        v = getattr(o, name)
+        if not isinstance(v, kinds) or (isinstance(v, bool) and bool not in kinds):
+            want = " or ".join("none" if k is type(None) else k.__name__ for k in kinds)
+            raise InputError(f"campaign {name}: expected {want}, got {v!r}"[:200])
+        if isinstance(v, float) and not math.isfinite(v) and name != "backstop_s":
+            raise InputError(f"campaign {name}: expected a finite number, got {v!r}")
+
+
+_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})")
+CONNECT_TIMEOUT_S = 10.0
+
+
+def check_scheduler_address(address: str) -> None:
+    """``InputError`` unless ``address`` reads ``tcp://HOST:PORT`` or ``tls://HOST:PORT``."""
+    m = _ADDRESS.fullmatch(address.strip())
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise InputError(f"--scheduler {address!r}: expected an address like "
+                         f"tcp://HOST:8786 or tls://HOST:8786"[:200])
+
+
+def _security(opts: EngineOptions) -> Any:
+    """Dask TLS settings from the options, or None."""
+    if opts.tls_ca_file is None:
+        return None
+    from distributed.security import Security
+
+    return Security(tls_ca_file=opts.tls_ca_file, tls_client_cert=opts.tls_cert,
+                    tls_client_key=opts.tls_key, require_encryption=True)
+
+
+def _reachable(address: str, timeout_s: float) -> None:
+    """Fail fast (one line) when nothing listens at the scheduler's host and port."""
+    m = _ADDRESS.fullmatch(address.strip())
+    assert m is not None
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise InputError(f"--scheduler {address}: cannot connect ({exc.strerror or exc})"
+                         ) from None
 
 
 @dataclass
@@ -79,20 +162,32 @@ class CampaignRun:
     ran_keys: list[str] = field(default_factory=list)
 
 
+RETRY_CAUSES = ("timeout", "error")  # what --retry runs again (a verdict is an answer)
+
+
 class _Writer:
-    """Rows into part files (every ``flush_every``), replays beside the table, counters."""
+    """Rows into part files (every ``flush_every``), replays beside the table, counters.
+    ``add`` returns False when the row is held back for a retry (``retry`` more attempts
+    per key; the row of the last attempt is written, with its ``attempts``)."""
 
     def __init__(self, table: ResultsTable, run_id: str, flush_every: int,
-                 on_row: Callable[[dict[str, Any]], None] | None, bar: Progress) -> None:
+                 on_row: Callable[[dict[str, Any]], None] | None, bar: Progress,
+                 retry: int = 0) -> None:
         self.table, self.run_id, self.flush_every = table, run_id, flush_every
         self.on_row, self.bar = on_row, bar
+        self.retry = retry
+        self.attempts: Counter[str] = Counter()
         self.buffer: list[dict[str, Any]] = []
         self.keys: list[str] = []
         self.causes: Counter[str] = Counter()
         self.replays = table.dir / "replays"
 
-    def add(self, result: dict[str, Any]) -> None:
+    def add(self, result: dict[str, Any]) -> bool:
         row = dict(result["row"])
+        self.attempts[row["key"]] += 1
+        if row.get("cause") in RETRY_CAUSES and self.attempts[row["key"]] <= self.retry:
+            return False
+        row["attempts"] = self.attempts[row["key"]]
         if result.get("replay"):
             path = atomic_write_bytes(self.replays / f"{row['key']}.rrd", result["replay"])
             row["replay"] = str(path.relative_to(self.table.dir))
@@ -104,6 +199,7 @@ class _Writer:
         self.bar.update()
         if self.on_row is not None:
             self.on_row(row)
+        return True
 
     def flush(self) -> None:
         if self.buffer:
@@ -114,7 +210,8 @@ class _Writer:
 def _run_serial(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer: _Writer,
                 task_fn: Callable[..., dict[str, Any]]) -> int:
     for _key, params in todo:
-        writer.add(task_fn(params, topts))
+        while not writer.add(task_fn(params, topts)):
+            pass  # held back for a retry: run it again
     return 0
 
 
@@ -133,10 +230,14 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                          "'rover-mission[campaign]'); or use --engine serial") from None
     cluster = None
     if opts.scheduler:
+        _reachable(opts.scheduler, CONNECT_TIMEOUT_S)
         try:
-            client = Client(opts.scheduler, timeout=30, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
-            raise InputError(f"--scheduler {opts.scheduler}: cannot connect ({exc})") from None
+            client = Client(opts.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False,
+                            security=_security(opts))
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler {opts.scheduler}: cannot connect "
+                             f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                             ) from None
         log(f"cluster: {opts.scheduler}")
     else:
         cluster = LocalCluster(n_workers=max(opts.workers, 1), threads_per_worker=1,
@@ -175,15 +276,17 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                     continue
                 key, params, t_wall, _ = inflight.pop(fut)
                 if fut.status == "finished":
-                    writer.add(fut.result())
+                    if not writer.add(fut.result()):
+                        pending.append((key, params))  # held back: retry it
                 elif fut.status == "error":
                     # The task function never raises for a run's failure: this is a worker
                     # that died on every attempt (KilledWorker) or a transport failure. The
                     # task is deterministic, so record it rather than loop on it.
                     exc = fut.exception()
-                    writer.add({"row": failure_row(params, "error", type(exc).__name__,
-                                                   str(exc).splitlines()[0] if str(exc) else "",
-                                                   t_wall)})
+                    if not writer.add({"row": failure_row(
+                            params, "error", type(exc).__name__,
+                            str(exc).splitlines()[0] if str(exc) else "", t_wall)}):
+                        pending.append((key, params))
                 else:
                     lost += 1
             now = time.monotonic()
@@ -192,7 +295,7 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                 for fut, (key, params, t_wall, t_run) in list(inflight.items()):
                     if t_run is None and fut.key in running:
                         inflight[fut] = (key, params, t_wall, now)
-            for fut, (_key, params, t_wall, t_run) in list(inflight.items()):
+            for fut, (key, params, t_wall, t_run) in list(inflight.items()):
                 if t_run is not None and now - t_run > backstop:
                     inflight.pop(fut)
                     # A thread stuck in compiled code cannot be stopped, and it keeps its
@@ -204,9 +307,11 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                             client.restart_workers(stuck, raise_for_error=False)
                         except Exception as exc:  # the row below matters more than this
                             log(f"could not restart worker {stuck}: {exc}")
-                    writer.add({"row": failure_row(
-                        params, "timeout", "TaskTimeout",
-                        f"no answer from the worker within the {backstop:g} s backstop", t_wall)})
+                    if not writer.add({"row": failure_row(
+                            params, "timeout", "TaskTimeout",
+                            f"no answer from the worker within the {backstop:g} s backstop",
+                            t_wall)}):
+                        pending.append((key, params))
     finally:
         for fut in inflight:
             fut.cancel()
@@ -216,12 +321,26 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
     return lost
 
 
-def run_campaign(tasks: Sequence[dict[str, Any]], out_dir: str | Path,
+def _failed_keys(table: ResultsTable) -> set[str]:
+    """Keys whose every row is a timeout or an error (what a resume with ``retry`` reruns)."""
+    import pyarrow.parquet as pq
+
+    ok: set[str] = set()
+    failed: set[str] = set()
+    for f in table._files():
+        t = pq.read_table(f, columns=["key", "cause"])
+        for k, c in zip(t["key"].to_pylist(), t["cause"].to_pylist(), strict=True):
+            (failed if c in RETRY_CAUSES else ok).add(k)
+    return failed - ok
+
+
+def run_campaign(tasks: Iterable[dict[str, Any]], out_dir: str | Path,
                  options: EngineOptions | None = None, *,
                  on_row: Callable[[dict[str, Any]], None] | None = None,
                  task_fn: Callable[..., dict[str, Any]] = run_task,
                  log: Callable[[str], None] | None = None) -> CampaignRun:
-    """Run the tasks not yet in ``out_dir``'s table; consolidate; write ``summary.json``.
+    """Run the tasks not yet in ``out_dir``'s table (with ``options.retry``, also those whose
+    rows are only timeouts or errors); consolidate; write ``summary.json``.
 
     ``on_row(row)`` is called after each row is recorded (an exception from it stops the
     campaign after the row is safely written). ``KeyboardInterrupt`` consolidates what
@@ -235,6 +354,8 @@ def run_campaign(tasks: Sequence[dict[str, Any]], out_dir: str | Path,
     for p in tasks:
         unique.setdefault(task_key(p), p)
     done = table.done_keys()
+    if opts.retry:
+        done -= _failed_keys(table)
     todo = [(k, p) for k, p in unique.items() if k not in done]
     skipped = len(unique) - len(todo)
     if opts.max_tasks is not None:
@@ -248,7 +369,7 @@ def run_campaign(tasks: Sequence[dict[str, Any]], out_dir: str | Path,
         f"({'serial' if serial else 'dask'}), results in {out}")
     topts = TaskOptions(opts.timeout_s, opts.replay_sample, opts.cache_plans)
     bar = Progress(len(todo), "campaign", enabled=opts.progress)
-    writer = _Writer(table, run_id, opts.flush_every, on_row, bar)
+    writer = _Writer(table, run_id, opts.flush_every, on_row, bar, opts.retry)
     t0 = time.perf_counter()
     lost = 0
     try:

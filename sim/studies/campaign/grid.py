@@ -7,6 +7,7 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -100,29 +101,52 @@ def task_key(params: dict[str, Any]) -> str:
     return hashlib.sha256(canonical_params(params).encode("utf-8")).hexdigest()[:KEY_HEX]
 
 
-def expand_grid(grid: CampaignGrid, validate: bool = True) -> list[dict[str, Any]]:
-    """The task parameter dicts of ``grid`` in a fixed order (draws innermost, so draws of one
-    plan are neighbours: a worker's plan cache hits), duplicates removed. ``validate`` checks
-    every scene, view, mission and sim setting first (``InputError`` on the first bad one),
-    so a bad grid fails before any work starts."""
+def _unique(values: Any) -> Any:
+    """An axis without repeated values (by canonical value: 20 and 20.0 are one), order kept;
+    a ``range`` is returned as it is (its values are distinct)."""
+    if isinstance(values, range):
+        return values
+    seen: set[str] = set()
+    out = []
+    for v in values:
+        c = json.dumps(_by_value(_canon(v)))
+        if c not in seen:
+            seen.add(c)
+            out.append(v)
+    return out
+
+
+def iter_tasks(grid: CampaignGrid, validate: bool = True) -> Iterator[dict[str, Any]]:
+    """The task parameter dicts of ``grid``, lazily, in a fixed order (draws innermost, so
+    draws of one plan are neighbours: a worker's plan cache hits), without duplicates (each
+    axis is deduplicated, so the product holds distinct tasks): memory does not grow with
+    the grid. ``validate`` checks every scene, view, mission and sim setting first
+    (``InputError`` on the first bad one), so a bad grid fails before any work starts."""
     if validate:
         validate_grid(grid)
-    tasks: list[dict[str, Any]] = []
-    seen: set[str] = set()
-    for seed, elev, az, k, pseed, opt, hidden, draw in itertools.product(
-            grid.scene_seeds, grid.sun_elevations_deg, grid.sun_azimuths_deg, grid.rock_k,
-            grid.planner_seeds, grid.optimizers, grid.hidden_rocks, grid.draw_seeds):
+    mission, sim = _canon(dict(grid.mission)), _canon(dict(grid.sim))
+    axes = [_unique(a) for a in (grid.scene_seeds, grid.sun_elevations_deg,
+                                 grid.sun_azimuths_deg, grid.rock_k, grid.planner_seeds,
+                                 grid.optimizers, grid.hidden_rocks, grid.draw_seeds)]
+    for seed, elev, az, k, pseed, opt, hidden, draw in itertools.product(*axes):
         p = _canon({"scene_seed": int(seed), "extent_m": grid.extent_m, "mpp": grid.mpp,
                     "rock_k": k, "sun_elevation_deg": elev, "sun_azimuth_deg": az,
                     "planner_seed": int(pseed), "optimizer": str(opt),
-                    "hidden_rocks": int(hidden), "draw_seed": int(draw),
-                    "mission": dict(grid.mission), "sim": dict(grid.sim)})
-        p = _float_params(p)
-        key = task_key(p)
-        if key not in seen:
-            seen.add(key)
-            tasks.append(p)
-    return tasks
+                    "hidden_rocks": int(hidden), "draw_seed": int(draw)})
+        p["mission"], p["sim"] = json.loads(json.dumps(mission)), json.loads(json.dumps(sim))
+        yield _float_params(p)
+
+
+def expand_grid(grid: CampaignGrid, validate: bool = True) -> list[dict[str, Any]]:
+    """``iter_tasks`` as a list (for grids that fit in memory)."""
+    return list(iter_tasks(grid, validate))
+
+
+def unique_size(grid: CampaignGrid) -> int:
+    """The number of distinct tasks of ``grid`` (without expanding it)."""
+    return math.prod(len(_unique(a)) for a in (
+        grid.scene_seeds, grid.sun_elevations_deg, grid.sun_azimuths_deg, grid.rock_k,
+        grid.planner_seeds, grid.optimizers, grid.hidden_rocks, grid.draw_seeds))
 
 
 def validate_grid(grid: CampaignGrid) -> None:
@@ -134,9 +158,25 @@ def validate_grid(grid: CampaignGrid) -> None:
         raise InputError("campaign grid: every axis needs at least one value")
     for name, vals in (("scene seeds", grid.scene_seeds), ("planner seeds", grid.planner_seeds),
                        ("draw seeds", grid.draw_seeds), ("hidden rocks", grid.hidden_rocks)):
+        if isinstance(vals, range):  # --draws N: 0..N-1, checked without iterating
+            if vals.start < 0 or vals.step != 1:
+                raise InputError(f"campaign {name}: expected integers >= 0, got {vals!r}")
+            continue
         for v in vals:
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
                 raise InputError(f"campaign {name}: expected integers >= 0, got {v!r}")
+    for name, vals in (("sun elevations", grid.sun_elevations_deg),
+                       ("sun azimuths", grid.sun_azimuths_deg), ("rock k", grid.rock_k)):
+        for v in vals:
+            if isinstance(v, bool) or not isinstance(v, int | float | np.number) \
+                    or not math.isfinite(v):
+                raise InputError(f"campaign {name}: expected finite numbers, got {v!r}")
+    for name, v in (("extent_m", grid.extent_m), ("mpp", grid.mpp)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise InputError(f"campaign {name}: expected a finite number, got {v!r}")
+    for name, v in (("[mission]", grid.mission), ("[sim]", grid.sim)):
+        if not isinstance(v, dict):
+            raise InputError(f"campaign {name}: expected a table, got {v!r}")
     for opt in grid.optimizers:
         if opt not in OPTIMIZERS:
             raise InputError(f"campaign optimizers: expected one of {', '.join(OPTIMIZERS)}, "
@@ -171,7 +211,26 @@ def _scene_params(seed: int, extent_m: float, mpp: float, rock_k: float) -> Any:
 _GRID_KEYS = {"scene_seeds": int, "sun_elevations_deg": float, "sun_azimuths_deg": float,
               "rock_k": float, "planner_seeds": int, "optimizers": str, "hidden_rocks": int,
               "draw_seeds": int}
-RUN_KEYS = ("timeout_s", "replay_sample", "workers", "scheduler", "flush_every", "engine")
+RUN_KEYS = ("timeout_s", "replay_sample", "workers", "scheduler", "flush_every", "engine",
+            "retry", "tls_ca_file", "tls_cert", "tls_key")
+
+
+def _cast(kind: type, x: Any) -> Any:
+    """A spec value as ``kind``, strictly (no bool for a number, no 1.5 for an integer, no
+    nan); ``ValueError`` otherwise."""
+    if kind is str:
+        if not isinstance(x, str):
+            raise ValueError
+        return x
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise ValueError
+    if kind is int:
+        if not (isinstance(x, int) or float(x).is_integer()):
+            raise ValueError
+        return int(x)
+    if not math.isfinite(x):
+        raise ValueError
+    return float(x)
 
 
 def load_campaign_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -186,6 +245,9 @@ def load_campaign_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]
     if unknown:
         raise InputError(f"--spec {p}: unknown table(s) {sorted(unknown)}; expected grid, "
                          f"scene, mission, sim, run")
+    for table in ("grid", "scene", "mission", "sim", "run"):
+        if table in doc and not isinstance(doc[table], dict):
+            raise InputError(f"--spec {p}: [{table}] must be a table, got {doc[table]!r}"[:200])
     grid: dict[str, Any] = {}
     g = dict(doc.get("grid", {}))
     if "draws" in g:
@@ -194,14 +256,14 @@ def load_campaign_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]
         n = g.pop("draws")
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise InputError(f"--spec {p}: [grid] draws must be an integer >= 1, got {n!r}")
-        grid["draw_seeds"] = tuple(range(n))
+        grid["draw_seeds"] = range(n)  # lazy: draws = 100000000 costs nothing
     for k, v in g.items():
         if k not in _GRID_KEYS:
             raise InputError(f"--spec {p}: unknown [grid] key {k!r}; known: draws, "
                              f"{', '.join(_GRID_KEYS)}")
         vals = v if isinstance(v, list) else [v]
         try:
-            grid[k] = tuple(_GRID_KEYS[k](x) for x in vals)
+            grid[k] = tuple(_cast(_GRID_KEYS[k], x) for x in vals)
         except (TypeError, ValueError):
             raise InputError(f"--spec {p}: [grid] {k} must be a list of "
                              f"{_GRID_KEYS[k].__name__}, got {v!r}") from None

@@ -46,19 +46,25 @@ class ResultsTable:
         return path
 
     def read(self) -> pa.Table:
-        """All rows, one per key (the earliest finished), in finish order."""
+        """All rows, one per key (the earliest finished answer; a timeout or error only when
+        the key has nothing else), in finish order."""
         files = self._files()
         if not files:
             return pa.table({"key": pa.array([], pa.string())})
         table = pa.concat_tables([pq.read_table(f) for f in files],
                                  promote_options="permissive")
-        order = np.argsort(np.asarray(table["finished_unix_s"].to_numpy(zero_copy_only=False),
-                                      dtype=np.float64), kind="stable")
-        table = table.take(pa.array(order))
+        finished = np.asarray(table["finished_unix_s"].to_numpy(zero_copy_only=False),
+                              dtype=np.float64)
+        # A retried task (--retry) keeps its answer over an earlier timeout or error.
+        failed = (np.isin(np.asarray(table["cause"].to_pylist(), dtype=object),
+                          ["timeout", "error"]) if "cause" in table.column_names
+                  else np.zeros(len(finished), bool))
+        keys = table["key"].to_pylist()
         first: dict[str, int] = {}
-        for i, k in enumerate(table["key"].to_pylist()):
-            first.setdefault(k, i)
-        return table.take(pa.array(sorted(first.values()), pa.int64()))
+        for i in np.lexsort((finished, failed)):
+            first.setdefault(keys[i], int(i))
+        chosen = np.array(sorted(first.values(), key=lambda i: (finished[i], i)), np.int64)
+        return table.take(pa.array(chosen, pa.int64()))
 
     def rows(self) -> list[dict[str, Any]]:
         return self.read().to_pylist()
