@@ -117,8 +117,11 @@ def read_provenance(doc: dict[str, Any], name: str = "plan.json") -> Provenance:
         params = b.get("params")
         if params is not None and not (isinstance(params, dict) and params.get("seed") == seed):
             raise _fail(f"{w}.params", "expected the scene parameters, with the same seed")
-        elev = _number(b.get("sun_elevation_deg"), f"{w}.sun_elevation_deg", 0.0, 90.0)
-        az = _number(b.get("sun_azimuth_deg"), f"{w}.sun_azimuth_deg", -360.0, 720.0)
+        # The sun only shaped the plan's image (the world is the same under any sun).
+        elev = b.get("sun_elevation_deg")
+        az = b.get("sun_azimuth_deg")
+        elev = None if elev is None else _number(elev, f"{w}.sun_elevation_deg", 0.0, 90.0)
+        az = None if az is None else _number(az, f"{w}.sun_azimuth_deg", -360.0, 720.0)
         return Provenance("builtin_scene", seed, params, elev, az)
     if "image" in prov:
         img = _file(prov["image"], f"{where}.image")

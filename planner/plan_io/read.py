@@ -265,9 +265,6 @@ class _Reader:
     def plan(self) -> Plan:
         self.header()
         read_provenance(self.doc, str(self.path))
-        # The simulator's own pointer to the rover map must be the raster read below.
-        if self.get("rover_map", dict) != self.get("rasters.rover_map", dict):
-            raise self.fail("rover_map", "expected the same file as rasters.rover_map")
         f = self.frame
         cfg = self.config()
         seed = self.number("seed", 0, 2**63 - 1, integer=True)
@@ -282,6 +279,9 @@ class _Reader:
             elev = self.number("image.sun_elevation_deg", 1e-9, 90.0)
 
         masks = {name: self.raster(name) for name in RASTERS}
+        # The simulator's own pointer to the rover map must be the raster just read.
+        if self.get("rover_map", dict) != self.get("rasters.rover_map", dict):
+            raise self.fail("rover_map", "expected the same file as rasters.rover_map")
         hazard, pit_mask = masks["hazard_mask"], masks["pit_mask"]
         occupancy = hazard | pit_mask
         for name in ("rover_map", "lander_map"):

@@ -147,14 +147,20 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
 
 
 def main(args: argparse.Namespace) -> int:
+    from sim.cli._common import check_out
     from sim.studies.campaign import format_summary, run_campaign
     from sim.studies.campaign.grid import iter_tasks, unique_size, validate_grid
 
+    check_out(args.out)
     grid, opts = build(args)
     validate_grid(grid)
     if args.dry_run:  # counted, not expanded: bounded memory and time for any grid
         say(f"campaign: {unique_size(grid)} tasks (grid {grid.size})")
         return 0
+    if opts.scheduler and opts.engine == "dask":
+        from sim.studies.campaign.engine import CONNECT_TIMEOUT_S, check_reachable
+
+        check_reachable(opts.scheduler, CONNECT_TIMEOUT_S)  # before the folder is made
     tasks = iter_tasks(grid, validate=False)
     out = run_dir(args.out, "campaign")  # locked; an existing campaign folder is resumed
     run = run_campaign(tasks, out, opts, log=say)

@@ -115,6 +115,10 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
                             dem_path=getattr(args, "dem", None))
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
+        if with_sim and getattr(args, "dem", None) is not None:
+            from planner.orbital.dem import load_dem
+
+            load_dem(args.dem, img.pixels.shape[:2], img.mpp)  # a bad DEM fails before planning
         provenance = image_provenance(args.image, img.mpp, img.mpp_from,
                                       getattr(args, "dem", None))
     if centre_m is not None:

@@ -11,7 +11,7 @@ from pathlib import Path
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.cli import COMMANDS
-from sim.cli._common import finite_float, run_dir, seed_int
+from sim.cli._common import SEED_MAX, finite_float, run_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and render its orbital image. Default sun: a Lacus Mortis morning, "
         f"{DEFAULT_SUN_ELEVATION_DEG:g} deg high at azimuth {DEFAULT_SUN_AZIMUTH_DEG:g} deg "
         "(clockwise from north, toward the sun).")
-    sub.add_argument("--seed", type=seed_int, default=0, help="scene seed (default 0)")
+    sub.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     sub.add_argument("--sun-elevation", type=finite_float, default=DEFAULT_SUN_ELEVATION_DEG,
                      metavar="DEG", help="sun elevation in degrees, 0.5..90 (default %(default)g)")
     sub.add_argument("--sun-azimuth", type=finite_float, default=DEFAULT_SUN_AZIMUTH_DEG,
@@ -46,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.scene.io import save_scene
     from sim.scene.render import check_view_angles, render_orbital
 
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    if not 0 <= args.seed <= SEED_MAX:
+        raise InputError(f"--seed must be in [0, {SEED_MAX}], got {args.seed}")
     check_view_angles(args.sun_elevation, args.sun_azimuth, args.off_nadir, args.view_azimuth)
     params = dataclasses.replace(SceneParams(), seed=args.seed, mpp=args.mpp,
                                  extent_m=args.extent)

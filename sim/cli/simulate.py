@@ -105,7 +105,11 @@ def plan_world(plan: Plan, doc: dict[str, Any], scene_dir: str | None = None,
             params.validate()
         except (TypeError, ValueError, KeyError) as exc:
             raise InputError(f"plan.json: provenance.builtin_scene.params: {exc}") from None
-        src = BuiltinScene(params, prov.sun_elevation_deg, prov.sun_azimuth_deg)
+        d = BuiltinScene()  # an older plan without the sun: the default one
+        src = BuiltinScene(params, d.sun_elevation_deg if prov.sun_elevation_deg is None
+                           else prov.sun_elevation_deg,
+                           d.sun_azimuth_deg if prov.sun_azimuth_deg is None
+                           else prov.sun_azimuth_deg)
         say(f"scene: built-in, seed {params.seed} (regenerated from the plan's provenance)")
         r.scene = build_scene(src)
         r.image = render_image(r.scene, src)

@@ -133,7 +133,7 @@ def _security(opts: EngineOptions) -> Any:
                     tls_client_key=opts.tls_key, require_encryption=True)
 
 
-def _reachable(address: str, timeout_s: float) -> None:
+def check_reachable(address: str, timeout_s: float) -> None:
     """Fail fast (one line) when nothing listens at the scheduler's host and port."""
     m = _ADDRESS.fullmatch(address.strip())
     assert m is not None
@@ -230,7 +230,7 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                          "'rover-mission[campaign]'); or use --engine serial") from None
     cluster = None
     if opts.scheduler:
-        _reachable(opts.scheduler, CONNECT_TIMEOUT_S)
+        check_reachable(opts.scheduler, CONNECT_TIMEOUT_S)
         try:
             client = Client(opts.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False,
                             security=_security(opts))
