@@ -209,9 +209,17 @@ class _Writer:
 
 def _run_serial(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer: _Writer,
                 task_fn: Callable[..., dict[str, Any]]) -> int:
+    from sim.interrupts import received
+
     for _key, params in todo:
-        while not writer.add(task_fn(params, topts)):
-            pass  # held back for a retry: run it again
+        while True:
+            result = task_fn(params, topts)
+            if received() is not None:
+                # A stop signal came during the task (it may have reported it as an error):
+                # record nothing for it, a resume runs it again.
+                raise KeyboardInterrupt
+            if writer.add(result):
+                break  # else held back for a retry: run it again
     return 0
 
 
