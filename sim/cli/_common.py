@@ -130,6 +130,13 @@ def existing_dir(text: str) -> str:
     return text
 
 
+def naming(source: str | None, exc: InputError) -> InputError:
+    """``exc`` with the input it is about in front when its message does not name it (a
+    planner error says what is wrong, not in which file)."""
+    name = source or "built-in scene"
+    return exc if name in str(exc) else InputError(f"{name}: {exc}")
+
+
 def show_verdict(line: str) -> None:
     """Print the verdict line and remember that it was shown (see ``VERDICT_SHOWN``)."""
     VERDICT_SHOWN.append(line)

@@ -18,6 +18,7 @@ from sim.cli._common import (
     check_out,
     existing_file,
     finite_float,
+    naming,
     parse_xy,
     positive_float,
     run_dir,
@@ -161,7 +162,10 @@ def main(args: argparse.Namespace) -> int:
     out = run_dir(args.out, "plan", PLAN_OUTPUTS, args.overwrite)
     say(f"planning: optimizer {spec.mission.optimizer}, objective {spec.mission.objective}, "
         f"requirement {spec.mission.requirement_m:g} m")
-    result = run_once(spec, log=say, progress=True)
+    try:
+        result = run_once(spec, log=say, progress=True)
+    except InputError as exc:
+        raise naming(args.image, exc) from None
     say(result.plan.summary())
     rec_id = write_plan(result, provenance, out)
     if not args.no_replay:

@@ -8,8 +8,17 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from planner.core.errors import InputError
 from sim.cli import COMMANDS
-from sim.cli._common import PLAN_OUTPUTS, SIM_OUTPUTS, add_overwrite, check_out, run_dir, say
+from sim.cli._common import (
+    PLAN_OUTPUTS,
+    SIM_OUTPUTS,
+    add_overwrite,
+    check_out,
+    naming,
+    run_dir,
+    say,
+)
 from sim.cli.plan import add_plan_arguments, run_spec, write_plan, write_replay
 from sim.cli.simulate import add_sim_arguments, write_results
 
@@ -43,7 +52,10 @@ def main(args: argparse.Namespace) -> int:
                 f"{r.inputs.planned_length_m:.1f} m planned, {spec.sim.hidden_rocks} hidden "
                 f"rocks on the route (seed {spec.sim.seed}); terrain: {r.inputs.terrain_source}")
 
-    result = run_once(spec, log=say, progress=True, on_stage=on_stage)
+    try:
+        result = run_once(spec, log=say, progress=True, on_stage=on_stage)
+    except InputError as exc:
+        raise naming(args.image, exc) from None
     code = write_results(result, out)
     if not args.no_replay:  # also after an interrupted drive: the replay shows how far it got
         write_replay(out / "mission.rrd", result, saved["recording_id"])
