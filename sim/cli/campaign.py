@@ -113,7 +113,9 @@ def build(args: argparse.Namespace) -> tuple[Any, Any]:
     if args.draws is not None:
         if args.draw_seeds is not None:
             raise InputError("give --draws or --draw-seeds, not both")
-        cli["draw_seeds"] = range(args.draws)  # lazy: never a list of 10^8 seeds
+        from sim.studies.campaign.grid import draw_seeds
+
+        cli["draw_seeds"] = draw_seeds(args.draws)  # lazy when huge
     grid_kw.update({k: v for k, v in cli.items() if v is not None})
     mission = dict(grid_kw.get("mission", {}))
     if args.requirement_m is not None:

@@ -101,6 +101,14 @@ def task_key(params: dict[str, Any]) -> str:
     return hashlib.sha256(canonical_params(params).encode("utf-8")).hexdigest()[:KEY_HEX]
 
 
+LAZY_DRAWS = 10_000  # more draws than this stay a range (never a list of 10^8 seeds)
+
+
+def draw_seeds(n: int) -> tuple[int, ...] | range:
+    """Draw seeds 0..n-1: a tuple, or for a huge ``n`` a ``range`` (lazy, same values)."""
+    return range(n) if n > LAZY_DRAWS else tuple(range(n))
+
+
 def _unique(values: Any) -> Any:
     """An axis without repeated values (by canonical value: 20 and 20.0 are one), order kept;
     a ``range`` is returned as it is (its values are distinct)."""
@@ -256,7 +264,7 @@ def load_campaign_toml(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]
         n = g.pop("draws")
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise InputError(f"--spec {p}: [grid] draws must be an integer >= 1, got {n!r}")
-        grid["draw_seeds"] = range(n)  # lazy: draws = 100000000 costs nothing
+        grid["draw_seeds"] = draw_seeds(n)
     for k, v in g.items():
         if k not in _GRID_KEYS:
             raise InputError(f"--spec {p}: unknown [grid] key {k!r}; known: draws, "
