@@ -94,6 +94,23 @@ def load_plan(path: str | Path) -> Plan:
     return _Reader(p, doc).plan()
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def _whole_png(path: Path) -> bool:
+    """Signature and final IEND chunk present: what OpenCV can decode without libpng
+    printing its own error line on stderr (a truncated or foreign file is refused first)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(8)
+            fh.seek(max(0, path.stat().st_size - 12))
+            tail = fh.read(12)
+    except OSError:
+        return False
+    return head == _PNG_SIGNATURE and tail == _PNG_END
+
+
 def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
@@ -172,7 +189,8 @@ class _Reader:
     def raster(self, name: str) -> np.ndarray:
         field = f"rasters.{name}.file"
         f = self.file(field)
-        m = cv2.imread(str(f), cv2.IMREAD_UNCHANGED) if f.suffix.lower() == ".png" else None
+        m = (cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+             if f.suffix.lower() == ".png" and _whole_png(f) else None)
         if m is None or m.dtype != np.uint8 or m.ndim != 2:
             raise self.fail(field, f"{f.name} is not an 8-bit single-channel PNG")
         if m.shape != self.frame.shape:

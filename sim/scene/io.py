@@ -111,6 +111,19 @@ def _read_table(path: Path, dtype: np.dtype) -> np.ndarray:
     return out
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def _read_png(path: Path) -> np.ndarray | None:
+    """A whole PNG (signature and final IEND chunk) read by OpenCV, else None: a truncated
+    file is refused before libpng prints its own line on stderr."""
+    data = path.read_bytes()
+    if data[:8] != _PNG_SIGNATURE or data[-12:] != _PNG_END:
+        return None
+    return cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+
+
 def preview(scene: Scene, image: np.ndarray) -> np.ndarray:
     """BGR image with the truth drawn over: hazard circles coloured by kind, pit outline."""
     out = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
@@ -197,22 +210,32 @@ def load_scene(scene_dir: str | Path) -> tuple[Scene, np.ndarray, dict[str, Any]
     except (json.JSONDecodeError, TypeError) as exc:
         raise InputError(f"scene folder {d}: bad params.json/truth.json ({exc})") from None
     frame = params.frame
-    elev = tifffile.imread(d / "elevation.tif")
-    albedo = tifffile.imread(d / "albedo.tif")
-    image = cv2.imread(str(d / "image.png"), cv2.IMREAD_UNCHANGED)
-    mask = cv2.imread(str(d / "hazard_mask.png"), cv2.IMREAD_UNCHANGED)
+    try:
+        elev = tifffile.imread(d / "elevation.tif")
+        albedo = tifffile.imread(d / "albedo.tif")
+    except (tifffile.TiffFileError, ValueError, OSError) as exc:
+        raise InputError(f"scene folder {d}: elevation.tif/albedo.tif unreadable "
+                         f"({' '.join(str(exc).split())[:120]})") from None
+    image = _read_png(d / "image.png")
+    mask = _read_png(d / "hazard_mask.png")
     for name, arr in (("elevation.tif", elev), ("albedo.tif", albedo), ("image.png", image),
                       ("hazard_mask.png", mask)):
         if arr is None or arr.shape != frame.shape:
             raise InputError(f"{d / name}: expected a {frame.shape} raster")
-    mounds = np.zeros(len(meta["mounds"]), dtype=MOUND_DTYPE)
-    for i, m in enumerate(meta["mounds"]):
-        mounds[i] = tuple(m[n] for n in MOUND_DTYPE.names)
+    try:
+        mounds = np.zeros(len(meta["mounds"]), dtype=MOUND_DTYPE)
+        for i, m in enumerate(meta["mounds"]):
+            mounds[i] = tuple(m[n] for n in MOUND_DTYPE.names)
+        hazards = [Hazard.from_dict(h) for h in meta["hazards"]]
+        pit = None if meta["pit"] is None else PitTruth.from_dict(meta["pit"])
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InputError(f"{d / 'truth.json'}: not a scene's truth ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())[:120]})") from None
     scene = Scene(params=params, frame=frame, elevation_m=elev.astype(np.float32, copy=False),
                   albedo=albedo.astype(np.float32, copy=False),
-                  hazards=[Hazard.from_dict(h) for h in meta["hazards"]],
+                  hazards=hazards,
                   rocks=_read_table(d / "rocks.csv", ROCK_DTYPE),
-                  pit=None if meta["pit"] is None else PitTruth.from_dict(meta["pit"]),
+                  pit=pit,
                   hazard_mask=mask > 0, craters=_read_table(d / "craters.csv", CRATER_DTYPE),
                   mounds=mounds)
     return scene, image, meta

@@ -227,7 +227,8 @@ def _write_plans(root: Path, world: World, edits: dict, special: dict) -> None:
 
 def _scenes(root: Path, world: World, write: bool) -> dict[str, Path]:
     names = ("empty_folder", "bad_rock_row", "rock_row_nan", "params_garbage",
-             "elevation_missing")
+             "elevation_missing", "image_truncated", "truth_wrong_shape", "elevation_garbage",
+             "rocks_binary")
     out = {name: root / "scenes" / name for name in names}
     out["other_world"] = world.scene_b
     if not write:
@@ -245,6 +246,12 @@ def _scenes(root: Path, world: World, write: bool) -> dict[str, Path]:
     rocks.write_text("\n".join(lines) + "\n")
     (root / "scenes" / "params_garbage" / "params.json").write_text("[1, 2")
     (root / "scenes" / "elevation_missing" / "elevation.tif").unlink()
+    img = root / "scenes" / "image_truncated" / "image.png"
+    img.write_bytes(img.read_bytes()[:500])
+    truth = root / "scenes" / "truth_wrong_shape" / "truth.json"
+    truth.write_text(json.dumps({**json.loads(truth.read_text()), "mounds": 3}))
+    (root / "scenes" / "elevation_garbage" / "elevation.tif").write_text("not a tiff")
+    (root / "scenes" / "rocks_binary" / "rocks.csv").write_bytes(b"x,y\n\xff\xfe\x00\n")
     return out
 
 
