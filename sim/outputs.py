@@ -6,7 +6,8 @@ process holds its lock file (naming the holder), refuses it when it already hold
 command writes (outputs of an earlier run: a new report beside an old replay would mix two
 runs) unless ``overwrite``, which removes them first, and takes the lock. ``release_all``
 gives back every lock this process took (the CLI calls it on the way out, whatever happened).
-A lock whose holder process is gone (it was killed) is taken over.
+A lock whose holder process is gone (it was killed) is taken over, and so is one this process
+holds (a command run again from the same Python process).
 """
 
 from __future__ import annotations
@@ -52,7 +53,10 @@ def _holder(lock: Path) -> tuple[str, bool]:
     except (OSError, ValueError, KeyError, TypeError):
         # Being written this instant, or garbage: treat as held (a rerun decides).
         return "another process", False
-    gone = host == socket.gethostname() and not _alive(pid)
+    here = host == socket.gethostname()
+    # Gone, or this very process (a command run twice in one process, e.g. from Python):
+    # either way no other writer holds the folder.
+    gone = here and (pid == os.getpid() or not _alive(pid))
     return f"{info.get('command', 'rover-mission')} (pid {pid} on {host})", gone
 
 
@@ -68,7 +72,9 @@ def _lock(folder: Path, command: str) -> Path:
             if not gone:
                 raise InputError(f"--out {folder}: in use by {who}; wait for it to finish or "
                                  f"choose another --out (lock file {lock})") from None
-            lock.unlink(missing_ok=True)  # its holder was killed: take the folder over
+            lock.unlink(missing_ok=True)  # its holder was killed (or is us): take it over
+            if lock in _held:
+                _held.remove(lock)
             continue
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(body)

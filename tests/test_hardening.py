@@ -235,13 +235,25 @@ def test_the_grid_is_expanded_lazily_without_duplicates():
 # 6. output folders ---------------------------------------------------------------------------
 
 
-def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
-    d = outputs.claim(tmp_path / "o", "rover-mission run")
+def test_a_second_writer_is_refused_naming_the_holder(world, tmp_path):
+    """The issue: two runs into one --out mixed one's plan.json with the other's report."""
+    d = tmp_path / "o"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\n"
+                               "from sim.outputs import claim\n"
+                               "claim(sys.argv[1], 'rover-mission run')\n"
+                               "print('locked', flush=True)\ntime.sleep(600)", str(d)],
+                              stdout=subprocess.PIPE, text=True)
     try:
-        with pytest.raises(InputError, match=f"in use by rover-mission run \\(pid {os.getpid()}"):
-            outputs.claim(tmp_path / "o", "rover-mission plan")
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(InputError, match=f"in use by rover-mission run \\(pid {holder.pid}"):
+            outputs.claim(d, "rover-mission plan")
+        code = cli(["hazards", str(world.scene_a / "image.png"), "--mpp", "1", "--out", str(d)])
+        assert code == 2
     finally:
-        outputs.release_all()
+        holder.kill()
+        holder.wait()
+    outputs.claim(d, "rover-mission plan")  # its holder is gone: taken over
+    outputs.release_all()
     assert not (d / outputs.LOCK_FILE).exists()
 
 

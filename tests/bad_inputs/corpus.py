@@ -400,12 +400,12 @@ def build(world: World, root: Path, write: bool = True) -> list[Case]:
             d.mkdir(parents=True)
             (d / stale).write_text("{}")
         add(f"{command}-out-stale", command, *argv, "--out", d)
-    # A folder in use (its lock held by a live process: this one).
+    # A folder in use (its lock held by another live process: this one's parent).
     busy = root / "busy"
     if write:
         busy.mkdir()
         (busy / ".rover-mission.lock").write_text(json.dumps(
-            {"pid": os.getpid(), "host": socket.gethostname(), "command": "rover-mission run"}))
+            {"pid": os.getppid(), "host": socket.gethostname(), "command": "rover-mission run"}))
     for command, argv in (("plan", (img, "--mpp", 1, *mission)),
                           ("campaign", ("--extent-m", 512)),
                           ("hazards", (img, "--mpp", 1))):
