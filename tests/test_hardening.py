@@ -393,3 +393,42 @@ def test_a_planner_error_names_the_image(tmp_path, capfd):
     cv2.imwrite(str(img), np.full((3, 3), 100, np.uint8))
     assert cli(["plan", str(img), "--mpp", "1", "--out", str(tmp_path / "p")]) == 2
     assert str(img) in _one_line(capfd)
+
+
+def _error_once(params, opts):
+    """Module-level (a Dask worker imports it): errors on a key's first attempt, answers on
+    the next; attempts are counted in files under $HARDENING_ATTEMPTS (workers share it)."""
+    from pathlib import Path
+
+    key = task_key(params)
+    marks = Path(os.environ["HARDENING_ATTEMPTS"])
+    n = len(list(marks.glob(f"{key}-*"))) + 1
+    (marks / f"{key}-{n}").touch()
+    now = time.time()
+    bad = n == 1
+    return {"row": {"key": key, "cause": "error" if bad else "pass", "passed": not bad,
+                    "error_type": "KilledWorker" if bad else "", "started_unix_s": now,
+                    "finished_unix_s": now}}
+
+
+@pytest.mark.slow
+def test_retry_on_a_dask_cluster(tmp_path, monkeypatch):
+    """Each attempt is its own Dask task (the same key would hand back the first result)."""
+    distributed = pytest.importorskip("distributed")
+    import pyarrow.parquet as pq
+
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    monkeypatch.setenv("HARDENING_ATTEMPTS", str(marks))
+    tasks = list(iter_tasks(CampaignGrid(draw_seeds=(0, 1)), validate=False))
+    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, host="127.0.0.1")
+    try:
+        run_campaign(tasks, tmp_path / "c", EngineOptions(
+            scheduler=cluster.scheduler_address, retry=1, progress=False),
+            task_fn=_error_once, log=lambda m: None)
+    finally:
+        cluster.close()
+    rows = pq.read_table(tmp_path / "c" / "results.parquet").to_pylist()
+    assert sorted(r["cause"] for r in rows) == ["pass", "pass"]
+    assert {r["attempts"] for r in rows} == {2} and len(list(marks.iterdir())) == 4

@@ -266,8 +266,12 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
             cap = max(1, sum(client.nthreads().values()))
             while pending and len(inflight) < cap:
                 key, params = pending.pop()
-                fut = client.submit(task_fn, params, topts, key=f"rover-task-{key}-{run_id}",
-                                    pure=False, retries=0)
+                # One Dask key per attempt: a retry under the first key would get the first
+                # attempt's result back.
+                attempt = writer.attempts[key]
+                fut = client.submit(task_fn, params, topts,
+                                    key=f"rover-task-{key}-{run_id}-{attempt}", pure=False,
+                                    retries=0)
                 inflight[fut] = (key, params, time.time(), None)
                 fut.add_done_callback(done_q.put)
             try:
