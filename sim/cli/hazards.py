@@ -110,11 +110,15 @@ def main(args: Any) -> int:
     from planner.orbital.hazards import detect_hazards
 
     check_out(args.out)
-    sun = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
+    given = Illumination(args.sun_elevation, args.sun_azimuth)  # validates before any work
     if args.min_diameter >= args.max_diameter:
         raise InputError(f"--min-diameter {args.min_diameter:g} m: expected less than "
                          f"--max-diameter {args.max_diameter:g} m")
     img = load_image(args.image, args.mpp)
+    meta = img.illumination  # an angle not given comes from the image's sidecar, if any
+    sun = Illumination(
+        meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
+        meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
     # No feature is wider than the image: a larger limit means "drop none" (and a huge one
     # would overflow MSER's area bound).
     diag_m = float(np.hypot(*img.shape)) * img.mpp

@@ -57,11 +57,20 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
                    help="seed of the built-in scene when no image is given (default 0)")
     p.add_argument("--sun-elevation", type=finite_float, metavar="DEG",
                    help="sun elevation in degrees: of the built-in scene's rendering (default "
-                   f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (from its metadata; "
-                   "sharpens hazard detection and drives photoclinometry in run/simulate)")
+                   f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (omitted: from "
+                   "IMAGE.json beside it, else estimated from the shadows, see plan.json "
+                   "site.sun); sharpens hazard detection and drives photoclinometry")
     p.add_argument("--sun-azimuth", type=finite_float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
+    p.add_argument("--dem", metavar="FILE", type=existing_file,
+                   help="co-registered orbital DTM (GeoTIFF, e.g. an "
+                   "LROC NAC DTM) to plan on, and for run to drive on; without it a given image "
+                   "is planned on photoclinometry (the plan's notes say so) and the built-in "
+                   "scene on its orbital DTM product (dtm.tif beside its truth)")
+    p.add_argument("--allow-unresolved", action="store_true",
+                   help="plan even when the image's pixels cannot show hazards of "
+                   "hazards.min_diameter_m; the plan records it")
     p.add_argument("--no-replay", action="store_true",
                    help="do not write the rerun replay mission.rrd")
 
@@ -88,6 +97,8 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     cfg = load_config(args.config)
     changes = {k: v for k, v in (("optimizer", args.optimizer), ("objective", args.objective))
                if v is not None}
+    if args.allow_unresolved:
+        changes["allow_unresolved"] = True
     cfg = cfg.replace(**changes) if changes else cfg
     centre = parse_xy(args.pit_center, "--pit-center")
     centre_m = parse_xy(args.pit_center_m, "--pit-center-m")
@@ -97,6 +108,9 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     if args.image is None:
         if args.mpp is not None:
             raise InputError("--mpp applies to a given IMAGE; the built-in scene has its own scale")
+        if args.dem is not None:
+            raise InputError("--dem applies to a given IMAGE; the built-in scene has its own "
+                             "orbital DTM product")
         from sim.scene import SceneParams
 
         elev = DEFAULT_SUN_ELEVATION_DEG if args.sun_elevation is None else args.sun_elevation
@@ -108,20 +122,28 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         frame = GridFrame((round(params.extent_m / params.mpp),) * 2, params.mpp)
         provenance: dict[str, Any] = scene_provenance(params.to_dict(), elev, az)
     else:
+        if args.dem is not None and not Path(args.dem).is_file():
+            raise InputError(f"--dem {args.dem}: no such file; expected a co-registered "
+                             "elevation GeoTIFF")
         img = load_image(args.image, args.mpp)
-        sun = Illumination(args.sun_elevation, args.sun_azimuth)
+        # An angle not given on the command line comes from the image's metadata (its sidecar),
+        # else stays unknown for detect_site to estimate from the shadows (plan.json site.sun).
+        given = Illumination(args.sun_elevation, args.sun_azimuth)
+        meta = img.illumination
+        sun = Illumination(
+            meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
+            meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
         if sun.known:
             cfg = cfg.replace(illumination=sun)
         source = GivenImage(img.pixels, img.mpp, sun_elevation_deg=sun.sun_elevation_deg,
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
-                            dem_path=getattr(args, "dem", None))
+                            dem_path=args.dem)
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
-        if with_sim and getattr(args, "dem", None) is not None:
+        if args.dem is not None:
             from planner.orbital.dem import load_dem
 
-            load_dem(args.dem, img.pixels.shape[:2], img.mpp)  # a bad DEM fails before planning
-        provenance = image_provenance(args.image, img.mpp, img.mpp_from,
-                                      getattr(args, "dem", None))
+            load_dem(args.dem, img.pixels.shape[:2], img.mpp)  # a bad DEM fails before any work
+        provenance = image_provenance(args.image, img.mpp, img.mpp_from, args.dem)
     if centre_m is not None:
         centre = tuple(float(v) for v in frame.m_to_px(centre_m))
     provenance["pit_center_px"] = None if centre is None else [float(v) for v in centre]
