@@ -12,7 +12,19 @@ from typing import TYPE_CHECKING, Any
 from planner.core.errors import InputError
 from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.cli import COMMANDS
-from sim.cli._common import parse_xy, positive_float, run_dir, say
+from sim.cli._common import (
+    PLAN_OUTPUTS,
+    add_overwrite,
+    check_out,
+    existing_file,
+    finite_float,
+    naming,
+    parse_xy,
+    positive_float,
+    run_dir,
+    say,
+    seed_int,
+)
 
 if TYPE_CHECKING:  # the heavy modules load when a command runs, not for --help
     from sim.studies.run_once import RunResult, RunSpec
@@ -24,9 +36,9 @@ OBJECTIVE_CHOICES = ("at-least", "deviation")
 
 
 def add_plan_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("image", nargs="?", help="orbital image: any grayscale raster GDAL reads "
-                   "(GeoTIFF, ISIS3 .cub, PDS3 .IMG/.LBL, JPEG2000, PNG); omit to plan on the "
-                   "built-in default scene")
+    p.add_argument("image", nargs="?", type=existing_file,
+                   help="orbital image: any grayscale raster GDAL reads (GeoTIFF, ISIS3 .cub, "
+                   "PDS3 .IMG/.LBL, JPEG2000, PNG); omit to plan on the built-in default scene")
     p.add_argument("--mpp", type=positive_float, help="metres per pixel (required unless the "
                    "file has a georeference or a GeoTIFF pixel scale)")
     p.add_argument("--pit-center", metavar="X,Y", help="pit centre in pixels (col,row); default: "
@@ -36,20 +48,23 @@ def add_plan_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--optimizer", choices=OPTIMIZER_CHOICES, help="default from the config: field")
     p.add_argument("--objective", choices=OBJECTIVE_CHOICES,
                    help="default from the config: at-least")
-    p.add_argument("--config", help="mission config TOML (requirement, band, footprints, SA, "
+    p.add_argument("--config", type=existing_file,
+                   help="mission config TOML (requirement, band, footprints, SA, "
                    "[hazards], [illumination])")
-    p.add_argument("--seed", type=int, default=0, help="seed for LZ sampling and SA (default 0)")
-    p.add_argument("--scene-seed", type=int, default=0,
+    p.add_argument("--seed", type=seed_int, default=0,
+                   help="seed for LZ sampling and SA (default 0)")
+    p.add_argument("--scene-seed", type=seed_int, default=0,
                    help="seed of the built-in scene when no image is given (default 0)")
-    p.add_argument("--sun-elevation", type=float, metavar="DEG",
+    p.add_argument("--sun-elevation", type=finite_float, metavar="DEG",
                    help="sun elevation in degrees: of the built-in scene's rendering (default "
                    f"{DEFAULT_SUN_ELEVATION_DEG:g}), or of a real image (omitted: from "
                    "IMAGE.json beside it, else estimated from the shadows, see plan.json "
                    "site.sun); sharpens hazard detection and drives photoclinometry")
-    p.add_argument("--sun-azimuth", type=float, metavar="DEG",
+    p.add_argument("--sun-azimuth", type=finite_float, metavar="DEG",
                    help="sun azimuth in degrees clockwise from north (image up): of the "
                    f"built-in scene (default {DEFAULT_SUN_AZIMUTH_DEG:g}) or of a real image")
-    p.add_argument("--dem", metavar="FILE", help="co-registered orbital DTM (GeoTIFF, e.g. an "
+    p.add_argument("--dem", metavar="FILE", type=existing_file,
+                   help="co-registered orbital DTM (GeoTIFF, e.g. an "
                    "LROC NAC DTM) to plan on, and for run to drive on; without it a given image "
                    "is planned on photoclinometry (the plan's notes say so) and the built-in "
                    "scene on its orbital DTM product (dtm.tif beside its truth)")
@@ -72,6 +87,7 @@ def register(sub: Any) -> None:
                        description=__doc__)
     add_plan_arguments(p)
     p.add_argument("--out", help="output folder (default logs/plan-<time>)")
+    add_overwrite(p)
     p.set_defaults(func=main)
 
 
@@ -82,6 +98,7 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
     from planner.core.frames import GridFrame
     from planner.core.illumination import Illumination
     from planner.core.raster import load_image
+    from planner.plan_io import image_provenance, scene_provenance
     from sim.studies.run_once import BuiltinScene, GivenImage, RunSpec, SimOptions
 
     cfg = load_config(args.config)
@@ -107,10 +124,10 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         az = DEFAULT_SUN_AZIMUTH_DEG if args.sun_azimuth is None else args.sun_azimuth
         Illumination(elev, az)  # validates the angles before any work
         params = SceneParams(seed=args.scene_seed)
+        params.validate()
         source = BuiltinScene(params, sun_elevation_deg=elev, sun_azimuth_deg=az)
         frame = GridFrame((round(params.extent_m / params.mpp),) * 2, params.mpp)
-        provenance: dict[str, Any] = {"builtin_scene": {
-            "seed": args.scene_seed, "sun_elevation_deg": elev, "sun_azimuth_deg": az}}
+        provenance: dict[str, Any] = scene_provenance(params.to_dict(), elev, az)
     else:
         if args.dem is not None and not Path(args.dem).is_file():
             raise InputError(f"--dem {args.dem}: no such file; expected a co-registered "
@@ -129,8 +146,11 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
                             sun_azimuth_deg=sun.sun_azimuth_deg, source=img.source,
                             dem_path=args.dem, georef=img.georef)
         frame = GridFrame(img.pixels.shape[:2], img.mpp)
-        provenance = {"image": {"path": str(Path(args.image).resolve()), "mpp": img.mpp,
-                                "mpp_from": img.mpp_from}}
+        if args.dem is not None:
+            from planner.orbital.dem import load_dem
+
+            load_dem(args.dem, img.pixels.shape[:2], img.mpp)  # a bad DEM fails before any work
+        provenance = image_provenance(args.image, img.mpp, img.mpp_from, args.dem)
     if centre_m is not None:
         centre = tuple(float(v) for v in frame.m_to_px(centre_m))
     provenance["pit_center_px"] = None if centre is None else [float(v) for v in centre]
@@ -170,12 +190,16 @@ def write_replay(path: Path, result: RunResult, recording_id: str) -> Path:
 def main(args: argparse.Namespace) -> int:
     from sim.studies.run_once import run_once
 
+    check_out(args.out)
     spec, provenance = run_spec(args, with_sim=False)
-    out = run_dir(args.out, "plan")
+    out = run_dir(args.out, "plan", PLAN_OUTPUTS, args.overwrite)
     say(f"planning: optimizer {spec.mission.optimizer}, objective {spec.mission.objective}, "
         f"requirement {spec.mission.requirement_m:g} m")
-    result = run_once(spec, log=say, progress=True,
-                      products_to=None if args.no_products else out)
+    try:
+        result = run_once(spec, log=say, progress=True,
+                          products_to=None if args.no_products else out)
+    except InputError as exc:
+        raise naming(args.image, exc) from None
     say(result.plan.summary())
     rec_id = write_plan(result, provenance, out, getattr(spec.source, "georef", None),
                         overlay=args.overlay)
