@@ -247,7 +247,13 @@ def test_failed_tasks_record_their_error_and_the_campaign_goes_on(tmp_path):
     assert "outside the image" in nop["error_message"]
     assert err["report.verdict"] is None and not err["passed"]
     assert ok["stage"] == "done" and ok["report.verdict"] is not None and not ok["error_type"]
-    assert ok["cause"] == cp.cause_of(ok["report.verdict"], ok["report.passed"])
+    # The cause from the drive's raw figures (not from cause_of, the code under test): a pass
+    # is the goal, the requirement and no contact; a reached goal that is no pass is short.
+    met = ok["report.odometer_m"] >= ok["report.requirement_m"]
+    clean = ok["report.collision_count"] == 0
+    want = ("pass" if ok["report.verdict"] == "goal_reached" and met and clean else
+            "short" if ok["report.verdict"] == "goal_reached" else ok["report.verdict"])
+    assert ok["cause"] == want and ok["passed"] == (want == "pass")
     # Replays: every failed drive has one (none sampled among passes at 0); no plan, none.
     for r in (err, nop, ok):
         has = bool(r.get("replay"))
@@ -263,8 +269,12 @@ def test_a_task_over_its_time_is_recorded_as_timeout(tmp_path):
     stops, keeps its partial report, and the next task runs."""
     slow = expand_grid(small_grid(scene_seeds=(3,)))[0]
     cp.clear_plan_cache()
-    warm = run_task(slow, TaskOptions(timeout_s=0, replay_sample=0))["row"]  # fills the cache
-    limit = warm["time.sim_s"] / 3
+    # Two untimed drives: the first fills the plan cache and pays any JIT compile (a cold
+    # numba cache); the limit is a quarter of the quicker one, so neither warm-up nor a loaded
+    # machine during the measurement can put it past the whole drive.
+    runs = [run_task(slow, TaskOptions(timeout_s=0, replay_sample=0))["row"] for _ in range(2)]
+    warm = runs[1]
+    limit = min(r["time.sim_s"] for r in runs) / 4
     tasks = [slow, no_plan_task()]
     run = run_campaign(tasks, tmp_path, quiet(engine="serial", timeout_s=limit),
                        log=lambda m: None)

@@ -19,7 +19,6 @@ from sim.scene import (
     viable_lz_fraction,
 )
 from sim.scene.craters import CRATER_DTYPE, stamp_craters
-from sim.scene.generate import hazard_mask
 from sim.scene.sfd import TraskEquilibrium
 
 SMALL = SceneParams(extent_m=512.0)
@@ -132,7 +131,51 @@ def test_hazards_are_fresh_craters_big_rocks_mounds_pit(small_scene):
     assert pit.depth_m == 50.0 and pit.height_m is None
     for h in s.hazards:
         assert s.hazard_mask[round(h.row), round(h.col)]
-    assert np.array_equal(hazard_mask(s.frame, s.hazards, s.pit), s.hazard_mask)
+    # An independent raster of the same truth, in site metres: every cell whose centre lies in
+    # a hazard's disc (or holds its centre), and inside the pit's outline polygon.
+    want, pit_edge = _truth_raster(s)
+    differ = want != s.hazard_mask
+    assert not (differ & ~pit_edge).any(), np.argwhere(differ & ~pit_edge)[:5]
+    # at most one cell per cell of outline length (the pixel rasteriser fills its boundary)
+    ring = s.pit.outline_m
+    perimeter_px = np.hypot(*(np.roll(ring, -1, axis=0) - ring).T).sum() / s.frame.mpp
+    assert differ.sum() <= perimeter_px
+
+
+def _inside_polygon(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd rule: True for points inside the closed polygon ``(n, 2)``."""
+    inside = np.zeros(x.shape, bool)
+    for (x0, y0), (x1, y1) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        crosses = (y0 > y) != (y1 > y)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= crosses & (x < xc)
+    return inside
+
+
+def _truth_raster(s) -> tuple[np.ndarray, np.ndarray]:
+    rows, cols = np.mgrid[:s.frame.rows, :s.frame.cols]
+    xy = s.frame.px_to_m(np.stack([cols, rows], -1).astype(np.float64))
+    x, y = xy[..., 0], xy[..., 1]
+    want = np.zeros(s.frame.shape, bool)
+    for h in s.hazards:
+        if h.kind == "pit":
+            continue
+        r = h.diameter_m / 2.0
+        win = (np.abs(x - h.x_m) <= r + 1) & (np.abs(y - h.y_m) <= r + 1)
+        want[win] |= np.hypot(x[win] - h.x_m, y[win] - h.y_m) <= r * (1 + 1e-9)
+        c, rr = np.floor(s.frame.m_to_px(np.array([h.x_m, h.y_m])) + 0.5).astype(int)
+        if 0 <= rr < s.frame.rows and 0 <= c < s.frame.cols:
+            want[rr, c] = True
+    pit = _inside_polygon(x, y, s.pit.outline_m)
+    # cells within one cell of the outline: rounding the polygon to pixels may go either way
+    d = np.full(s.frame.shape, np.inf)
+    for a, b in zip(s.pit.outline_m, np.roll(s.pit.outline_m, -1, axis=0), strict=True):
+        ab = b - a
+        t = np.clip(((x - a[0]) * ab[0] + (y - a[1]) * ab[1]) / max(ab @ ab, 1e-12), 0, 1)
+        d = np.minimum(d, np.hypot(x - a[0] - t * ab[0], y - a[1] - t * ab[1]))
+    edge = d <= 1.0 * s.frame.mpp
+    return want | pit, edge
 
 
 def test_small_rocks_are_in_table_not_in_mask():

@@ -112,3 +112,11 @@ def test_each_verdict_has_its_cause_and_exit_code(runs, name, tmp_path):
     doc = json.loads((tmp_path / "report.json").read_text())
     assert doc["verdict"] == rep.verdict and doc["passed"] == (name == "pass")
     assert math.isclose(doc["odometer_m"], rep.odometer_m, rel_tol=1e-9)
+
+
+def test_the_reason_blames_the_odometer_only_when_it_fell_short():
+    from sim.report import verdict_reason
+
+    # at the requirement exactly a reached goal that failed failed for another reason (contact)
+    assert verdict_reason("at goal", True, False, 550.0, 550.0) == "at goal"
+    assert verdict_reason("at goal", True, False, 549.9, 550.0).endswith("< requirement 550 m")
