@@ -38,16 +38,28 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-# module -> (functions to mutate, None: all; the test files that judge it)
+# module -> (functions to mutate, None: all; the tests that judge it: files or node ids, the
+# ones that exercise it and are quick, so one mutant costs seconds, not the suite)
+OPT = "tests/test_optimize.py"
+MUT = "tests/test_mutants.py"
 TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
     "sim/report.py": (("mission_passed", "verdict_reason"),
                       ("tests/test_sim_report.py", "tests/test_verdicts.py")),
     "sim/stop_rules.py": (None, ("tests/test_stop_rules.py", "tests/test_verdicts.py")),
-    "planner/objective.py": (None, ("tests/test_optimize.py", "tests/test_mutants.py")),
-    "planner/optimize/sa.py": (None, ("tests/test_optimize.py", "tests/test_mutants.py")),
-    "planner/optimize/field.py": (None, ("tests/test_mutants.py", "tests/test_optimize.py")),
-    "planner/optimize/exhaustive.py": (None, ("tests/test_optimize.py",)),
-    "planner/cspace.py": (None, ("tests/test_cspace.py", "tests/test_mutants.py")),
+    "planner/objective.py": (None, (
+        f"{OPT}::test_objectives", f"{MUT}::test_an_objective_without_a_margin_targets_the_"
+        "requirement_itself", f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
+        f"{OPT}::test_field_le_exhaustive_le_sa")),
+    "planner/optimize/sa.py": (None, (
+        OPT, f"{MUT}::test_the_annealer_accepts_fewer_uphill_moves_as_it_cools")),
+    "planner/optimize/field.py": (None, (
+        f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
+        f"{OPT}::test_field_le_exhaustive_le_sa")),
+    "planner/optimize/exhaustive.py": (None, (f"{OPT}::test_field_le_exhaustive_le_sa",)),
+    "planner/cspace.py": (None, (
+        "tests/test_cspace.py",
+        f"{MUT}::test_the_plans_rover_cspace_is_the_footprint_plus_margin",
+        f"{MUT}::test_rover_map_file_is_the_plans_rover_cspace")),
 }
 
 BINOP_SWAP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult,

@@ -160,10 +160,11 @@ def test_planner_copies_costmap() -> None:
 
 @pytest.mark.parametrize("cell", [(1.5, 2), (1,), "ab", (True, 1), np.eye(2, dtype=int)])
 def test_non_integer_cell_is_input_error(cell: object) -> None:
-    with pytest.raises(InputError):
+    with pytest.raises(InputError,
+                       match=r"start must be an integer \(row, col\) cell, got"):
         astar(np.ones((4, 4), np.float32), 1.0, cell, (0, 0))  # type: ignore[arg-type]
 
 
 def test_bad_costmap_is_input_error() -> None:
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"costmap values must be >= 1 cost per metre or"):
         AStarPlanner(np.zeros((4, 4), np.float32), 1.0)

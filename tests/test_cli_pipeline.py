@@ -36,19 +36,43 @@ def test_scene_plan_simulate_chain(chain, capsys):
     assert doc["lengths_m"]["polyline"] >= 120.0
     assert (plan / "mission.rrd").stat().st_size > 0
     rep = json.loads((sim / "report.json").read_text())
-    # exit code 0 exactly when the verdict is a pass
-    assert codes["simulate"] == (0 if rep["passed"] else 1)
-    assert rep["verdict"] in ("goal_reached", "stuck", "tipped_over", "collision", "time_limit")
+    # The pass from the report's raw figures (not its own "passed"), and the exit code from it.
+    passed = (rep["verdict"] == "goal_reached" and rep["odometer_m"] >= rep["requirement_m"]
+              and rep["collision_count"] == 0)
+    assert rep["passed"] == passed and codes["simulate"] == (0 if passed else 1)
+    # this small mission is one the rover completes: anything else is a regression
+    assert rep["verdict"] == "goal_reached" and passed, rep["reason"]
     assert rep["planned_length_m"] == pytest.approx(doc["lengths_m"]["polyline"], rel=1e-9)
     assert rep["terrain_source"] == "scene truth elevation"
     # the simulate replay re-made the same plan from its provenance and logged the drive
     assert (sim / "mission.rrd").stat().st_size > (plan / "mission.rrd").stat().st_size
 
 
-def test_simulate_bad_plan_file(tmp_path, capsys):
+def test_simulate_bad_plan_file(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a default output folder would land here, not in the checkout
     bad = tmp_path / "plan.json"
     bad.write_text("{not json")
     assert cli(["simulate", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not valid JSON" in err[0]
     assert cli(["simulate", str(tmp_path / "missing.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing.json: no such file" in err[0]
+    assert not (tmp_path / "logs").exists()
+
+
+def test_bench_table1_small(tmp_path, real_dir):
+    """``rover-mission bench table1`` end to end on its smallest option set: the results
+    files and the docs it regenerates, written where it was told (never the repo's docs/)."""
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    code = cli(["bench", "table1", "--small", "--images", "1", "--sa-runs", "1", "--no-sim",
+                "--workers", "1", "--out", str(out), "--docs", str(docs)])
+    assert code == 0
+    for f in ("images.csv", "runs.csv", "summary.json"):
+        assert (out / f).stat().st_size > 0
+    md = (docs / "results.md").read_text()
+    assert "Table I" in md and (docs / "figures" / "fig5_sa_paths_truth.png").is_file()
+    t = json.loads((out / "summary.json").read_text())["table1"]["detected"]["deviation"]
+    assert t["sa"]["runs"] == 1 and t["exhaustive"]["runs"] == 1
+    # the exhaustive optimum of the deviation is never beaten by SA on the same map
+    assert t["exhaustive"]["min_dev_m"] <= t["sa"]["min_dev_m"] + 1e-9

@@ -86,7 +86,7 @@ def test_check_costmap_rejects(bad: np.ndarray) -> None:
 
 @pytest.mark.parametrize("mpp", [0.0, -1.0, np.inf, np.nan])
 def test_check_costmap_rejects_bad_scale(mpp: float) -> None:
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"metres per pixel must be finite and > 0, got"):
         check_costmap(np.ones((2, 2)), mpp)
 
 

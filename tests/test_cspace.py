@@ -54,7 +54,7 @@ def test_rover_square_at_1m_and_half_metre():
     rr, cc = np.mgrid[:21, :21]
     np.testing.assert_array_equal(disc, np.hypot(rr - 10, cc - 10) * 0.25 < 0.5**0.5 + 0.125)
     assert disc.sum() == 37
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rover footprint must be 'square' or 'disc', g"):
         rover_cspace(occ, 1.0, 1.0, footprint="hexagon")
 
 
@@ -72,7 +72,7 @@ def test_band_is_uniform_by_area_and_seeded():
     assert abs(np.mean(r < 500) - 0.375) < 0.015
     np.testing.assert_array_equal(px, sample_band((500.0, 500.0), 250.0, 750.0, 1.0, 20_000, 7))
     assert not np.array_equal(px, sample_band((500.0, 500.0), 250.0, 750.0, 1.0, 20_000, 8))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"LZ band must satisfy 0 <= inner < outer radiu"):
         sample_band((0.0, 0.0), 700.0, 300.0, 1.0)
 
 

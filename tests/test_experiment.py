@@ -114,8 +114,10 @@ def test_exhaustive_never_worse_than_sa(result):
         if r["objective"] == "at-least":
             ex = next(e for e in runs if e["method"] == "exhaustive"
                       and e["space"] == r["space"] and e["objective"] == "at-least")
-            if ex["meets"] and r["gap_m"] < 1e4 / 2:
-                assert r["meets"]
+            # (no filter on the gap: an SA plan that falls short has a gap of about the
+            # short penalty, exactly the case this must catch)
+            if ex["meets"]:
+                assert r["meets"], (r, ex)
 
 
 def test_sa_traces_and_fig5(result):

@@ -90,5 +90,5 @@ def test_no_valid_source_gives_unreachable_field() -> None:
 @pytest.mark.parametrize("src", [np.zeros((3,), int), np.zeros((2, 3), int),
                                  np.zeros((2, 2), float)])
 def test_bad_sources_are_input_error(src: np.ndarray) -> None:
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"field sources must be a \(k, 2\) integer array"):
         distance_field(np.ones((4, 4), np.float32), 1.0, src)

@@ -113,7 +113,7 @@ def test_progress_does_not_jump_to_a_later_pass():
 
 
 def test_bad_polyline_is_an_input_error():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"polyline"):
         PurePursuit(np.zeros((3, 3)))
 
 

@@ -352,7 +352,7 @@ def test_sun_elevation_validated_and_reported():
     hm = detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=35.0))
     assert hm.sun_elevation_deg == 35.0 and detect_hazards(img, 1.0).sun_elevation_deg is None
     for bad in (0.0, -5.0, 95.0, float("nan")):
-        with pytest.raises(InputError):
+        with pytest.raises(InputError, match=r"hazard params"):
             detect_hazards(img, 1.0, HazardParams(sun_elevation_deg=bad))
 
 

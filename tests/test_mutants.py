@@ -10,6 +10,7 @@ MuJoCo model, the PNG read back from disk.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import cv2
@@ -223,8 +224,6 @@ def test_detections_block_every_cell_the_rovers_corners_can_reach():
 
 
 def _no_rocks() -> Rocks:
-
-
     z = np.zeros(0)
     return Rocks(z, z, z, z)
 
@@ -237,3 +236,17 @@ def test_rover_map_file_is_the_plans_rover_cspace(site, plan, tmp_path):
     want = _dilated(site.occupancy, (MPP + 1.0) / 2.0 + 0.5, MPP)
     np.testing.assert_array_equal(png > 127, want)
     assert want.sum() > site.occupancy.sum() * 1.2  # not the raw hazard mask
+
+
+# ---- the objectives' defaults and boundaries (found by bench/mutation.py) -------------------
+def test_an_objective_without_a_margin_targets_the_requirement_itself():
+    from planner.objective import SHORT_PENALTY_M, Objective
+
+    assert Objective("at-least", 100.0).target_m == 100.0
+    obj = make_objective("at-least", 100.0)
+    assert obj.target_m == 100.0 and obj.energy(100.0) == 0.0 and obj.meets_requirement(100.0)
+    assert obj.energy(99.0) == SHORT_PENALTY_M + 1.0 and not obj.meets_requirement(99.0)
+    assert make_objective("deviation", 100.0, 7.0).target_m == 100.0  # margin: at-least only
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        obj.requirement_m = 1.0  # a plan's objective is fixed with it (and hashable)
+    assert hash(obj) == hash(make_objective("at-least", 100.0))

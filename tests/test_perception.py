@@ -157,9 +157,9 @@ def test_near_detection():
 
 def test_bad_inputs():
     g = grid()
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rover map"):
         Perception(np.zeros((3, 3), bool), g, np.zeros(2), 1.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"goal"):
         Perception(np.zeros(g.shape, bool), g, np.array([1e5, 0.0]), 1.0)
 
 
@@ -285,7 +285,7 @@ def test_detection_layer_blocks_its_mask_only():
     cost = np.ones((4, 5))
     DetectionLayer(mask).apply(cost)
     assert np.isinf(cost[1, 2]) and np.isinf(cost).sum() == 1
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"cost layer 'detections' has shape \(4, 5\), exp"):
         DetectionLayer(mask).apply(np.ones((3, 3)))
 
 

@@ -118,9 +118,10 @@ def test_no_pit_and_bad_centre():
         find_pit(img, 1.0, center_px=(700.0, 10.0))
     with pytest.raises(InputError, match="no pit found at"):
         find_pit(img, 1.0, center_px=(40.0, 560.0))  # plain, far from the pit
-    with pytest.raises(InputError):
+    with pytest.raises(InputError,
+                       match=r"pixel scale mpp must be a finite number > 0 m"):
         find_pit(img, 0.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"image must be a 2-D grayscale array, got shap"):
         find_pit(img[None], 1.0)
 
 
@@ -131,7 +132,8 @@ def test_pit_from_mask():
     assert pit.center_px == pytest.approx((25.0, 25.0))
     assert pit.equivalent_diameter_m == pytest.approx(2 * np.sqrt(m.sum() / np.pi) * 2.0)
     check_rim(pit)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError,
+                       match=r"pit mask must be a non-empty 2-D boolean arra"):
         pit_from_mask(np.zeros((5, 5), bool), 1.0)
 
 

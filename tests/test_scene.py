@@ -57,13 +57,14 @@ def test_bad_mpp_rejected(mpp):
 
 
 def test_bad_params_rejected():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError,
+                       match=r"pit \(centre \(0\.0, 0\.0\) m, reach 80\.0 m\) must"):
         generate_scene(SceneParams(extent_m=128.0))  # the pit does not fit
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"seed must be an integer >= 0, got -1"):
         generate_scene(SceneParams(seed=-1))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"crater fresh_fraction must be in \[0, 1\], got"):
         generate_scene(SceneParams(craters=CraterParams(fresh_fraction=1.5)))
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"unknown SceneParams field\(s\)"):
         SceneParams.from_dict({"seed": 0, "colour": "grey"})
 
 

@@ -89,7 +89,7 @@ def test_lunar_lambert_weight_and_lambert_option():
     a = render_surface(z, _flat_albedo(), 1.0, 30.0, 90.0, noise_seed=None)
     b = render_surface(z, _flat_albedo(), 1.0, 30.0, 90.0, noise_seed=None, photometry="lambert")
     assert not np.array_equal(a, b)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"photometry must be one of \('lunar-lambert', '"):
         render_surface(z, _flat_albedo(), 1.0, 30.0, 90.0, photometry="hapke")
 
 

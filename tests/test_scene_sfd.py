@@ -69,9 +69,10 @@ def test_golombek_rapp_samples_cover_the_model_area():
 
 
 def test_bad_inputs():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"SFD diameter range must satisfy 0 < d_min < d"):
         TraskEquilibrium().sample(np.random.default_rng(0), 1.0, 5.0, 2.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError,
+                       match=r"rock abundance k must be in \(0, 1\), got 0\.0"):
         GolombekRappRocks(0.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"crater SFD must be one of \['trask', 'viper'\],"):
         crater_sfd("nope")

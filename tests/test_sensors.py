@@ -118,10 +118,10 @@ def test_sensor_follows_the_rover_heading():
 
 
 def test_config_validation():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"hazard sensor"):
         HazardSensorConfig(range_m=0.0)
     world = _world(np.zeros((9, 9)), None)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"ground: expected 'grid' or"):
         world.hazard_sensor().scan(ground="lidar")
     # Directions are unit vectors with the configured pitch at the centre row.
     d = HazardSensorConfig(n_rays=3, n_rows=1, pitch_deg=20.0).body_directions()

@@ -135,7 +135,8 @@ def test_dem_resampled_when_extent_matches(tmp_path):
 
 def test_dem_not_covering_is_refused(tmp_path):
     p = write_dem(tmp_path / "small.tif", np.zeros((256, 256), np.float32), 2.0)
-    with pytest.raises(InputError) as err:
+    with pytest.raises(InputError,
+                       match=r"--dem 256 x 256 at 2 m/px does not cover the") as err:
         load_dem(p, (1024, 1024), 1.0)
     assert str(err.value) == (f"--dem {p}: 256 x 256 at 2 m/px does not cover the image's "
                               f"1024 x 1024 at 1 m/px; give a co-registered DEM")
@@ -161,7 +162,8 @@ def test_dem_bad_files(tmp_path):
     p = write_dem(tmp_path / "rgb.tif", np.zeros((10, 10, 3), np.float32), 1.0)
     with pytest.raises(InputError, match="not a single-band raster"):
         load_dem(p, (10, 10), 1.0)
-    with pytest.raises(InputError) as err:
+    with pytest.raises(InputError,
+                       match=r"--dem not a readable TIFF \(TiffFileError\); ex") as err:
         load_dem(junk, (10, 10), 1.0)
     assert "\n" not in str(err.value)  # one line for the CLI
 
@@ -414,7 +416,7 @@ def test_describe_source():
     assert describe_source("dem", path="data/nac_dtm.tif") == "dem: data/nac_dtm.tif"
     assert (describe_source("photoclinometry", sun_elevation_deg=30.0, sun_azimuth_deg=125.5)
             == "photoclinometry (sun el 30 deg, az 125.5 deg)")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"terrain source kind must be one of \('scene',"):
         describe_source("lidar")
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"describe_source\('photoclinometry'\) needs the"):
         describe_source("photoclinometry", sun_elevation_deg=30.0)

@@ -120,3 +120,31 @@ def test_the_reason_blames_the_odometer_only_when_it_fell_short():
     # at the requirement exactly a reached goal that failed failed for another reason (contact)
     assert verdict_reason("at goal", True, False, 550.0, 550.0) == "at goal"
     assert verdict_reason("at goal", True, False, 549.9, 550.0).endswith("< requirement 550 m")
+
+
+def test_a_goal_reached_unmoved_says_so_and_nothing_more():
+    from sim.stop_rules import goal_reached
+
+    goal = np.array([3.0, 4.0])
+    v = goal_reached((3.5, 4.0), 9.0, goal, 1.5, goal)
+    assert v.reason == "within 0.50 m of the planned goal at t = 9.0 s"
+
+
+def test_each_stop_rule_fires_past_its_bound_not_at_it():
+    """The boundaries as documented: within the goal tolerance (inclusive); tilt, stillness
+    and elapsed time strictly beyond their limits; progress of at most ``move_m`` is none."""
+    from sim import stop_rules as sr
+
+    goal = np.array([0.0, 0.0])
+    assert sr.goal_reached((1.5, 0.0), 1.0, goal, 1.5, goal) is not None
+    assert sr.goal_reached((1.5 + 1e-9, 0.0), 1.0, goal, 1.5, goal) is None
+    assert sr.tipped_over(0.5, 0.5, (0.0, 0.0), 1.0) is None
+    assert sr.tipped_over(0.5 + 1e-12, 0.5, (0.0, 0.0), 1.0).name == "tipped_over"
+    assert sr.stuck(0.2, 30.0, 1.0, 30.0, (0.0, 0.0), 30.0) is None
+    assert sr.stuck(1.0, 30.1, 1.0, 30.0, (0.0, 0.0), 30.1).name == "stuck"
+    assert sr.stuck(1.0 + 1e-9, 30.1, 1.0, 30.0, (0.0, 0.0), 30.1) is None
+    assert sr.time_limit(60.0, 60.0, 3.0, (0.0, 0.0), 60.0) is None
+    assert sr.time_limit(60.1, 60.0, 3.0, (0.0, 0.0), 60.1).name == "time_limit"
+    v = sr.time_limit(60.1, 60.0, 3.0, (0.0, 0.0), 60.1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        v.name = "goal_reached"  # a verdict once given is not rewritten

@@ -151,7 +151,7 @@ def test_place_rover_aligns_to_slope_and_rejects_outside():
     assert (pose.x, pose.y) == pytest.approx((1.0, -2.0), abs=0.05)
     assert pose.yaw == pytest.approx(0.3, abs=1e-6)
     assert math.degrees(world.rover.tilt_rad) == pytest.approx(15.0, abs=0.5)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rover start"):
         world.place_rover(100.0, 0.0)
 
 
@@ -173,19 +173,19 @@ def test_corridor_mask_matches_brute_force():
 
 
 def test_bad_inputs_raise_input_error():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"elevation"):
         TerrainPatch(np.zeros(5, np.float32), 1.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"mpp: expected a positive"):
         TerrainPatch(np.zeros((5, 5), np.float32), 0.0)
     bad = np.zeros((5, 5), np.float32)
     bad[2, 2] = np.nan
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"elevation"):
         TerrainPatch(bad, 1.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rocks: expected x_m, y_m,"):
         Rocks([0.0, 1.0], [0.0], [1.0], [0.5])
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rocks: expected finite positions"):
         Rocks([0.0], [0.0], [-1.0], [0.5])
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"polyline"):
         corridor_mask(np.zeros(3), np.zeros(3), np.zeros((3, 3)), 1.0)
 
 
@@ -218,7 +218,7 @@ def test_rock_tiles_hold_the_rocks_within_reach_under_their_global_names():
     small.world((2, 0))
     assert small.world((0, 0)) is a and small.built == 3
     assert small.world((1, 0)) is not b and small.built == 4
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rock tiles"):
         RockTiles(patch, rocks, tile_m=0.0, reach_m=9.0)
 
 
@@ -281,5 +281,5 @@ def test_copy_state_rejects_another_rover():
     bogus = World.__new__(World)  # only model and data are read
     bogus.model = spec.compile()
     bogus.data = mujoco.MjData(bogus.model)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"world state"):
         w.copy_state(bogus)
