@@ -45,3 +45,19 @@ def nac_dir() -> Path:
 def movingai_dir() -> Path:
     """The MovingAI grid benchmark (arena and maze512-32-9 with every scenario)."""
     return shared_or_skip(MOVINGAI)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def nothing_left_under_logs():
+    """The suite writes only into pytest's temporary folders: a test that leaves an entry
+    (an empty run folder of a rejected input, say) under the checkout's ``logs/`` fails the
+    run at its end."""
+    logs = REPO / "logs"
+
+    def entries() -> set[str]:
+        return {p.name for p in logs.iterdir()} if logs.is_dir() else set()
+
+    before = entries()
+    yield
+    new = sorted(entries() - before)
+    assert not new, f"the test run left {new} under {logs.name}/ (write into tmp_path)"

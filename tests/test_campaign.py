@@ -93,7 +93,7 @@ def check_summary_matches(rows: list[dict], summary: dict) -> None:
 # ---- (1) a real Dask cluster, one worker killed mid-campaign --------------------------------
 @pytest.mark.slow
 def test_dask_campaign_survives_a_killed_worker(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a test dependency: missing, the test fails
     tasks = [*expand_grid(small_grid(scene_seeds=(1, 2, 3), draw_seeds=(0, 1))), no_plan_task()]
     keys = [task_key(p) for p in tasks]
     assert len(set(keys)) == 7
@@ -163,7 +163,7 @@ HUNG_BACKSTOP_S = 20.0
 def test_a_hung_task_cannot_block_the_campaign(tmp_path):
     """One worker, one thread: the hung task holds the only slot until the client-side
     backstop records it as a timeout and restarts the worker; the other tasks then run."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # a test dependency: missing, the test fails
     tasks = expand_grid(small_grid(draw_seeds=(99, 0, 1)), validate=False)
     cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                        dashboard_address=None, host="127.0.0.1")

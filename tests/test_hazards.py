@@ -284,10 +284,7 @@ def test_hazards_command(tmp_path):
 def test_recall_on_generated_scene_across_sun_elevations(seed):
     """Recall >= 0.9 for truth hazards of 2 m and more at sun elevations 10, 30 and 60 deg
     (matching rule: evaluate_detection); precision printed, not asserted."""
-    try:
-        from sim.scene import SceneParams, generate_scene, render_orbital
-    except ImportError as exc:  # the generator is written in parallel
-        pytest.skip(f"scene generator not available: {exc}")
+    from sim.scene import SceneParams, generate_scene, render_orbital
     scene = generate_scene(SceneParams(seed=seed, extent_m=512.0))
     hz = [h for h in scene.hazards if h.kind != "pit"]  # the pit is planner.orbital.pit's job
     centres = np.array([[h.col, h.row] for h in hz])
@@ -362,10 +359,7 @@ def test_precision_on_generated_scene_with_sun_elevation(seed):
     longer hazards: at 30 and 60 deg recall stays >= 0.9 and precision >= 0.7 (0.82-0.94
     measured), and the occupancy stays within 2x the truth cover (pit included; 0.8-1.3x
     measured; without the elevation: 2.3-2.4x at 30 deg, precision 0.10-0.28)."""
-    try:
-        from sim.scene import SceneParams, generate_scene, render_orbital
-    except ImportError as exc:
-        pytest.skip(f"scene generator not available: {exc}")
+    from sim.scene import SceneParams, generate_scene, render_orbital
     scene = generate_scene(SceneParams(seed=seed, extent_m=512.0))
     hz = [h for h in scene.hazards if h.kind != "pit"]
     centres = np.array([[h.col, h.row] for h in hz])

@@ -138,10 +138,7 @@ def test_pit_from_mask():
 
 
 def _scene_or_skip():
-    try:
-        from sim.scene import SceneParams, generate_scene, render_orbital
-    except ImportError as exc:  # the generator is written in parallel
-        pytest.skip(f"scene generator not available: {exc}")
+    from sim.scene import SceneParams, generate_scene, render_orbital
     return SceneParams, generate_scene, render_orbital
 
 
