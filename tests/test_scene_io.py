@@ -75,7 +75,7 @@ def test_round_trip_bit_for_bit(saved):
 
 
 def test_load_rejects_incomplete_folder(tmp_path):
-    with pytest.raises(InputError, match=r"scene folder /tmp/pytest-of-root/pytest-169/t"):
+    with pytest.raises(InputError, match=r"scene folder .* lacks params.json"):
         load_scene(tmp_path)
 
 

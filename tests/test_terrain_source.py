@@ -136,7 +136,7 @@ def test_dem_resampled_when_extent_matches(tmp_path):
 def test_dem_not_covering_is_refused(tmp_path):
     p = write_dem(tmp_path / "small.tif", np.zeros((256, 256), np.float32), 2.0)
     with pytest.raises(InputError,
-                       match=r"--dem 256 x 256 at 2 m/px does not cover the") as err:
+                       match=r"--dem .*small.tif: 256 x 256 at 2 m/px does not cover") as err:
         load_dem(p, (1024, 1024), 1.0)
     assert str(err.value) == (f"--dem {p}: 256 x 256 at 2 m/px does not cover the image's "
                               f"1024 x 1024 at 1 m/px; give a co-registered DEM")
@@ -163,7 +163,7 @@ def test_dem_bad_files(tmp_path):
     with pytest.raises(InputError, match="not a single-band raster"):
         load_dem(p, (10, 10), 1.0)
     with pytest.raises(InputError,
-                       match=r"--dem not a readable TIFF \(TiffFileError\); ex") as err:
+                       match=r"--dem .*junk.tif: not a readable TIFF") as err:
         load_dem(junk, (10, 10), 1.0)
     assert "\n" not in str(err.value)  # one line for the CLI
 
