@@ -250,3 +250,38 @@ def test_an_objective_without_a_margin_targets_the_requirement_itself():
     with pytest.raises(dataclasses.FrozenInstanceError):
         obj.requirement_m = 1.0  # a plan's objective is fixed with it (and hashable)
     assert hash(obj) == hash(make_objective("at-least", 100.0))
+
+
+# ---- the annealer's successor and seed (found by bench/mutation.py) -------------------------
+def _open_problem(mpp: float):
+    from planner.optimize.problem import PairProblem
+
+    n = 80
+    cost = np.ones((n, n), np.float32)
+    rr, cc = np.mgrid[10:70, 10:70]
+    starts = np.stack([rr.ravel(), cc.ravel()], 1).astype(np.int64)
+    goals = np.tile(np.array([[75, 40]], np.int64), (len(starts), 1))
+    obj = make_objective("deviation", 30.0 * mpp)
+    return PairProblem(cost, np.zeros((n, n), bool), mpp, starts, goals, obj)
+
+
+def test_the_annealers_steps_are_drawn_in_metres():
+    """With T0 tiny the step is ``min_step_m`` throughout: the candidate lies a Gaussian
+    distance of that many metres from the current start (median 1.18 sigma), whatever the
+    pixel scale."""
+    for mpp in (0.5, 2.0):
+        p = _open_problem(mpp)
+        res = anneal(p, SAConfig(iterations=120, t0_m=1e-6, step_m=1.0, min_step_m=4.0),
+                     seed=3)
+        cur = [res.trace[0]["current"]] + [t["current"] for t in res.trace[:-1]]
+        step_m = np.hypot(*(p.starts_rc[[t["candidate"] for t in res.trace]]
+                            - p.starts_rc[cur]).T) * mpp
+        assert 0.7 * 4.0 < np.median(step_m) < 1.7 * 4.0, (mpp, np.median(step_m))
+
+
+def test_the_annealers_default_seed_is_zero(site):
+    ps = planning_space(site, _cfg(), seed=1)
+    cfg = SAConfig(iterations=30)
+    a = anneal(ps.space.problem(), cfg)
+    b = anneal(ps.space.problem(), cfg, seed=0)
+    assert [t["candidate"] for t in a.trace] == [t["candidate"] for t in b.trace]
