@@ -285,3 +285,18 @@ def test_the_annealers_default_seed_is_zero(site):
     a = anneal(ps.space.problem(), cfg)
     b = anneal(ps.space.problem(), cfg, seed=0)
     assert [t["candidate"] for t in a.trace] == [t["candidate"] for t in b.trace]
+
+
+def test_the_annealer_on_no_starts_evaluates_nothing(site):
+    from planner.optimize import sa
+
+    p = _open_problem(1.0)
+    p.starts_rc, p.goals_rc = p.starts_rc[:0], p.goals_rc[:0]
+    res = anneal(p, SAConfig(iterations=10))
+    assert res.best is None and res.evaluations == 0 and p.queries == 0
+    # the registry's entry seeds with 0 unless told otherwise
+    ps = planning_space(site, _cfg(optimizer="sa"), seed=1)
+    cfg = _cfg(optimizer="sa", sa=SAConfig(iterations=20))
+    a, b = sa.optimize(ps.space, cfg), sa.optimize(ps.space, cfg, 0)
+    assert [t["candidate"] for t in a.trace] == [t["candidate"] for t in b.trace]
+    assert len(a.trace) == 20
