@@ -138,6 +138,10 @@ def test_each_stop_rule_fires_past_its_bound_not_at_it():
     goal = np.array([0.0, 0.0])
     assert sr.goal_reached((1.5, 0.0), 1.0, goal, 1.5, goal) is not None
     assert sr.goal_reached((1.5 + 1e-9, 0.0), 1.0, goal, 1.5, goal) is None
+    sites = np.array([[50.0, 0.0], [10.0, 1.5]])  # a rim site exactly at the tolerance
+    v = sr.goal_reached((10.0, 0.0), 1.0, goal, 1.5, goal, sites)
+    assert v is not None and np.array_equal(v.site_xy_m, sites[1])
+    assert sr.goal_reached((10.0, -1e-9), 1.0, goal, 1.5, goal, sites) is None
     assert sr.tipped_over(0.5, 0.5, (0.0, 0.0), 1.0) is None
     assert sr.tipped_over(0.5 + 1e-12, 0.5, (0.0, 0.0), 1.0).name == "tipped_over"
     assert sr.stuck(0.2, 30.0, 1.0, 30.0, (0.0, 0.0), 30.0) is None
