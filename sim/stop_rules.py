@@ -3,8 +3,9 @@ times, distances, contacts), each returning a ``Verdict`` when it ends the episo
 (in the manner of Nav2's regulated pure pursuit heuristics: one concern per function).
 
 The episode (``sim.episode.Mission.should_terminate``) applies them at the control rate in the
-order: ``collision``, ``goal_reached``, ``tipped_over``, ``stuck``, ``time_limit``; ``no_route``
-after a failed replan, ``interrupted`` when a stop is requested. Whether the run *passes* is a
+order: ``collision``, ``goal_reached``, ``tipped_over``, ``unsafe_tilt``, ``stuck``,
+``time_limit``; ``no_route`` after a failed replan and ``boxed_in`` when no motion is clear (each
+once no recovery is left), ``interrupted`` when a stop is requested. Whether the run *passes* is a
 separate rule on the whole run (``sim.report.mission_passed``).
 
 Units: m, s, rad (degrees only in messages).
@@ -89,6 +90,23 @@ def tipped_over(tilt_rad: float, limit_rad: float, xy_m: tuple[float, float],
                    xy_m, t_s)
 
 
+def unsafe_tilt(tilt_rad: float, rated_rad: float, margin_rad: float,
+                xy_m: tuple[float, float], t_s: float, over_s: float = math.inf,
+                dwell_s: float = 0.0) -> Verdict | None:
+    """Body tilt more than ``margin_rad`` over the rover's rated slope ``rated_rad`` for longer
+    than ``dwell_s`` (``over_s``: how long it has been over): the rover stands on ground it is
+    not rated for. A rated slope is a quasi-static limit: a wheel riding over a rock tilts the
+    body for a moment without the rover being on such a slope, and a moment's tilt that could
+    tip it is ``tipped_over``'s to judge."""
+    if not tilt_rad > rated_rad + margin_rad or not over_s >= dwell_s:
+        return None
+    return Verdict("unsafe_tilt",
+                   f"tilt {math.degrees(tilt_rad):.1f} deg, over the rated "
+                   f"{math.degrees(rated_rad):g} deg by more than the "
+                   f"{math.degrees(margin_rad):g} deg margin, at ({xy_m[0]:.1f}, "
+                   f"{xy_m[1]:.1f}) m, t = {t_s:.1f} s", xy_m, t_s)
+
+
 def stuck(moved_m: float, still_s: float, move_m: float, stuck_s: float,
           xy_m: tuple[float, float], t_s: float) -> Verdict | None:
     """No progress: the rover moved only ``moved_m`` (at most ``move_m``) from where it was
@@ -120,6 +138,14 @@ def no_route(route_found: bool, n_goal_sites: int, xy_m: tuple[float, float],
                    f"no collision-free route to the goal or any of the {n_goal_sites} rim goal "
                    f"sites in the map from ({xy_m[0]:.1f}, {xy_m[1]:.1f}) m on the rover's map",
                    xy_m, t_s)
+
+
+def boxed_in(status: str, xy_m: tuple[float, float], t_s: float) -> Verdict:
+    """The local planner found no clear motion for the footprint (``status``: what stopped
+    it, e.g. ``obstacle``) and no recovery was left."""
+    return Verdict("stuck",
+                   f"no clear motion for the footprint ({status}) at ({xy_m[0]:.1f}, "
+                   f"{xy_m[1]:.1f}) m", xy_m, t_s)
 
 
 def interrupted(who: str, xy_m: tuple[float, float], t_s: float) -> Verdict:
