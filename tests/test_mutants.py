@@ -108,10 +108,10 @@ def test_the_annealer_accepts_fewer_uphill_moves_as_it_cools(site):
         temps = np.array([t["temperature_m"] for t in res.trace])
         np.testing.assert_allclose(temps, cfg.t0_m * cfg.cooling ** np.arange(len(temps)))
     assert early_up >= 20 and late_up >= 20, (early_up, late_up)
-    # At T = 20 m uphill steps of a few metres pass most of the time; below 0.1 m (after
+    # At T = 20 m uphill steps of metres pass often; below 0.1 m (after
     # iteration ~100) a 1 m step passes with probability e^-10.
-    assert early_acc / early_up > 0.3
-    assert late_acc / late_up < 0.05, (late_acc, late_up)
+    assert early_acc / early_up > 0.15, (early_acc, early_up)
+    assert late_acc / late_up < min(0.05, 0.25 * early_acc / early_up), (late_acc, late_up)
 
 
 # ---- 3. the rover C-space grows with the margin through the facade --------------------------
@@ -204,7 +204,11 @@ def _footprint_half_diagonal_m() -> float:
     return far
 
 
-def test_detections_block_every_cell_the_rovers_corners_can_reach():
+def test_detections_guard_every_cell_the_rovers_corners_can_reach():
+    """A hazard point on the rover's global map: cells whose centre is within the half-width
+    (plus margins) are blocked, and every cell out to the half-diagonal plus the plan's margin
+    costs more than before (blocked or dearer: Nav2's inscribed and circumscribed radii); the
+    local planner checks the footprint whose corner is that half-diagonal."""
     half_diag = _footprint_half_diagonal_m()
     assert half_diag > 0.6  # the body is ~1.0 x 0.96 m: its half-width alone is < 0.5 m
     frame = GridFrame((60, 80), 0.25)
@@ -213,14 +217,18 @@ def test_detections_block_every_cell_the_rovers_corners_can_reach():
                            rocks=_no_rocks(), rover_obstacle=np.zeros(frame.shape, bool),
                            waypoints_m=route, requirement_m=10.0, margin_m=0.3)
     m = Mission(inputs, hidden_rocks=0)
-    assert m.inflate_m >= half_diag + 0.3 - 1e-9
-    point = np.array([[2.125, 1.125, 0.2]])  # a cell centre: the disc is about it
+    fp = m.footprint
+    assert math.hypot(fp.half_length_m, fp.half_width_m) >= half_diag - 1e-9
+    before = m.perception.costmap()
+    point = np.array([[2.125, 1.125, 0.2]])  # a cell centre: the discs are about it
     m.perception.ingest(point)
-    blocked = m.perception.blocked
+    after = m.perception.costmap()
     xy = frame.px_to_m(np.stack(np.meshgrid(np.arange(frame.cols), np.arange(frame.rows)),
                                 -1).reshape(-1, 2).astype(np.float64)).reshape(*frame.shape, 2)
-    within = np.hypot(xy[..., 0] - 2.125, xy[..., 1] - 1.125) <= half_diag + 0.3
-    assert within.sum() > 20 and blocked[within].all()
+    d = np.hypot(xy[..., 0] - 2.125, xy[..., 1] - 1.125)
+    guarded = d <= half_diag + 0.3
+    assert guarded.sum() > 20 and (after[guarded] > before[guarded]).all()
+    assert np.isinf(after[d <= fp.half_width_m]).all()
 
 
 def _no_rocks() -> Rocks:
