@@ -48,11 +48,6 @@ def test_scene_plan_simulate_chain(chain, capsys):
     assert (sim / "mission.rrd").stat().st_size > (plan / "mission.rrd").stat().st_size
 
 
-@pytest.mark.xfail(strict=True, reason="defect: the hazard sensor's near blind zone (rays "
-                   "2.5-17.5 deg below horizontal from 0.8 m: ground from ~2.5 m) is wider than "
-                   "the rock-free LZ (half-diagonal + lz_clear_m = 1.0 m): rock 375 (D 0.43 m) "
-                   "1.5 m from the LZ is never seen and is hit at t = 2.5 s; fix: "
-                   "SimConfig.lz_clear_m = 2.0, or a steeper lowest ray row")
 def test_the_small_mission_is_driven_to_the_goal(chain):
     """A 128 m plan on a gentle 640 m scene with one hidden rock: the rover completes it."""
     codes, _scene, _plan, sim = chain
