@@ -255,6 +255,10 @@ def test_an_objective_without_a_margin_targets_the_requirement_itself():
     assert obj.target_m == 100.0 and obj.energy(100.0) == 0.0 and obj.meets_requirement(100.0)
     assert obj.energy(99.0) == SHORT_PENALTY_M + 1.0 and not obj.meets_requirement(99.0)
     assert make_objective("deviation", 100.0, 7.0).target_m == 100.0  # margin: at-least only
+    # no view asked for by default: a goal that sees nothing still meets a long-enough plan
+    assert obj.meets_requirement(120.0, view=0.0)
+    assert Objective("at-least", 100.0).meets_requirement(120.0, view=0.0)
+    assert not make_objective("at-least", 100.0, min_view=0.5).meets_requirement(120.0, 0.4)
     with pytest.raises(dataclasses.FrozenInstanceError):
         obj.requirement_m = 1.0  # a plan's objective is fixed with it (and hashable)
     assert hash(obj) == hash(make_objective("at-least", 100.0))
