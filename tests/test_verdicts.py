@@ -154,3 +154,11 @@ def test_each_stop_rule_fires_past_its_bound_not_at_it():
     v = sr.time_limit(60.1, 60.0, 3.0, (0.0, 0.0), 60.1)
     with pytest.raises(dataclasses.FrozenInstanceError):
         v.name = "goal_reached"  # a verdict once given is not rewritten
+
+
+def test_unsafe_tilt_fires_at_once_unless_a_dwell_is_asked_for():
+    from sim.stop_rules import unsafe_tilt
+
+    assert unsafe_tilt(0.5, 0.2, 0.05, (0.0, 0.0), 3.0, over_s=0.5) is not None
+    assert unsafe_tilt(0.5, 0.2, 0.05, (0.0, 0.0), 3.0, over_s=0.5, dwell_s=1.0) is None
+    assert unsafe_tilt(0.24, 0.2, 0.05, (0.0, 0.0), 3.0, over_s=5.0) is None  # within margin
