@@ -51,7 +51,10 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
         "requirement_itself", f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
         f"{OPT}::test_field_le_exhaustive_le_sa")),
     "planner/optimize/sa.py": (None, (
-        OPT, f"{MUT}::test_the_annealer_accepts_fewer_uphill_moves_as_it_cools")),
+        OPT, f"{MUT}::test_the_annealer_accepts_fewer_uphill_moves_as_it_cools",
+        f"{MUT}::test_the_annealers_steps_are_drawn_in_metres",
+        f"{MUT}::test_the_annealers_default_seed_is_zero",
+        f"{MUT}::test_the_annealer_on_no_starts_evaluates_nothing")),
     "planner/optimize/field.py": (None, (
         f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
         f"{OPT}::test_field_le_exhaustive_le_sa")),
