@@ -186,9 +186,9 @@ def test_near_detection():
 
 def test_bad_inputs():
     g = grid()
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"rover map"):
         Perception(np.zeros((3, 3), bool), g, np.zeros(2), 1.0)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"goal"):
         Perception(np.zeros(g.shape, bool), g, np.array([1e5, 0.0]), 1.0)
 
 
@@ -320,7 +320,7 @@ def test_hazard_layer_blocks_its_masks_and_adds_its_band():
     HazardLayer(lethal, extra, veto).apply(cost)
     assert np.isinf(cost[1, 2]) and np.isinf(cost[3, 0]) and np.isinf(cost).sum() == 2
     assert cost[0, 0] == 1.5 and cost[2, 2] == 1.0
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"cost layer 'local hazards' has shape \(4, 5\)"):
         HazardLayer(lethal, extra, veto).apply(np.ones((3, 3)))
 
 

@@ -196,12 +196,12 @@ def test_view_classes_match_the_rays():
 
 
 def test_config_validation():
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"hazard sensor"):
         HazardSensorConfig(range_m=0.0)
     with pytest.raises(InputError):
         HazardSensorConfig(min_range_m=6.0)
     world = _world(np.zeros((9, 9)), None)
-    with pytest.raises(InputError):
+    with pytest.raises(InputError, match=r"ground: expected 'grid' or"):
         world.hazard_sensor().scan(ground="lidar")
     with pytest.raises(InputError):
         world.hazard_sensor().scan("left")
