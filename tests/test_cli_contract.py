@@ -50,9 +50,6 @@ def test_ctrl_c_during_the_drive_still_writes_its_report(ctrl_c):
     assert "Ctrl-C" in rep["reason"] or "interrupt" in rep["reason"].lower()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 (in flight): an interrupted run exits 1 (a "
-                   "failed verdict), not 130; fix: sim.cli.simulate.write_results returns 130 "
-                   "when the verdict is 'interrupted'")
 def test_ctrl_c_exits_130(ctrl_c):
     assert ctrl_c[0] == 130
 
@@ -76,9 +73,6 @@ def test_bad_input_is_one_line_naming_it_and_leaves_no_folder(argv, message, tmp
     assert not (tmp_path / "logs").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 (in flight): run validates --hidden-rocks "
-                   "after sim.cli._common.run_dir made logs/run-<time>; fix: make the run "
-                   "folder after the options are checked (first write)")
 def test_a_rejected_option_creates_no_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert cli(["run", "--hidden-rocks", "-1"]) == 2
