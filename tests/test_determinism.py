@@ -33,9 +33,10 @@ def two_runs(tmp_path_factory):
 def test_run_writes_the_plan_product_and_report(two_runs):
     root, done = two_runs
     _code, out, err = done["1"]
-    for f in ("plan.json", "rover_map.png", "plan_overlay.png", "report.json", "track.npz"):
+    for f in ("plan.json", "rover_map.png", "report.json", "track.npz"):
         assert (root / "1" / f).is_file(), (f, err[-2000:])
     assert not (root / "1" / "mission.rrd").exists()  # --no-replay
+    assert not (root / "1" / "plan_overlay.png").exists()  # only with --overlay
     assert "verdict" in out and not (root / "logs").exists()
 
 
