@@ -30,6 +30,7 @@ import tifffile
 from planner.core.atomic import atomic_write_json, atomic_write_with
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
+from planner.core.illumination import DEFAULT_SUN_AZIMUTH_DEG, DEFAULT_SUN_ELEVATION_DEG
 from sim.scene.craters import CRATER_DTYPE
 from sim.scene.dtm import OrbitalDTM, orbital_dtm
 from sim.scene.generate import Hazard, Scene, SceneParams, viable_lz_fraction
@@ -42,8 +43,9 @@ CITATION = "Synthetic Lacus Mortis site frame: ENU metres, origin at grid centre
 FRAME_DESCRIPTION = ("pixel (col, row), row 0 at the top (north), pixel centres at integers; "
                      "site (x_m, y_m) ENU metres, x east, y north, origin at the grid centre: "
                      "x_m = (col - (W-1)/2) mpp, y_m = ((H-1)/2 - row) mpp")
-DEFAULT_SUN = {"elevation_deg": 30.0, "azimuth_deg": 125.0, "off_nadir_deg": 0.0,
-               "view_azimuth_deg": 0.0}
+# The rendering angles of a saved scene; the default sun is planner.core.illumination's.
+DEFAULT_SUN = {"elevation_deg": DEFAULT_SUN_ELEVATION_DEG, "azimuth_deg": DEFAULT_SUN_AZIMUTH_DEG,
+               "off_nadir_deg": 0.0, "view_azimuth_deg": 0.0}
 KIND_COLOURS_BGR = {"crater": (0, 0, 255), "rock": (0, 255, 255), "mound": (255, 0, 255),
                     "pit": (255, 255, 0)}
 
