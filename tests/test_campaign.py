@@ -416,7 +416,7 @@ def test_summary_of_a_hand_made_table():
     assert s["passed"] == 2 and s["failures"] == 4 and s["pass_rate"] == pytest.approx(1 / 3)
     assert s["pass_rate_ci95"] == pytest.approx(list(wilson_interval(2, 6)))
     assert s["causes"] == {"pass": 2, "collision": 1, "stuck": 0, "tipped_over": 0,
-                           "time_limit": 0, "short": 1, "no_plan": 1, "error": 1,
+                           "unsafe_tilt": 0, "time_limit": 0, "short": 1, "no_plan": 1, "error": 1,
                            "timeout": 0}
     sim = s["pass_rate_simulated"]
     assert sim["n"] == 4 and sim["passed"] == 2 and sim["rate"] == 0.5

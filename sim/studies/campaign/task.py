@@ -28,10 +28,10 @@ from sim.studies.run_once import (
     run_once,
 )
 
-CAUSES = ("pass", "collision", "stuck", "tipped_over", "time_limit", "short", "no_plan",
-          "error", "timeout")
+CAUSES = ("pass", "collision", "stuck", "tipped_over", "unsafe_tilt", "time_limit", "short",
+          "no_plan", "error", "timeout")
 FAIL_CAUSES = CAUSES[1:]
-SIM_VERDICT_CAUSES = ("collision", "stuck", "tipped_over", "time_limit")
+SIM_VERDICT_CAUSES = ("collision", "stuck", "tipped_over", "unsafe_tilt", "time_limit")
 
 
 @dataclass(frozen=True)
