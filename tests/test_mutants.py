@@ -139,7 +139,7 @@ def test_a_wider_margin_blocks_more_cells_in_the_plan(site, plan):
 
 
 # ---- 4. the field optimiser is exact over its own solution space ----------------------------
-def _brute_force(costmap, obstacle, mpp, starts, goals, objective):
+def _brute_force(costmap, obstacle, mpp, starts, goals, objective, simplify_cost=None):
     """Every start with the rim goal its shortest path reaches, each path scored: the least
     energy (zero slack: no bound, no early stop)."""
     fld = distance_field(costmap, mpp, goals)
@@ -150,7 +150,8 @@ def _brute_force(costmap, obstacle, mpp, starts, goals, objective):
         path = fld.path_from((int(r), int(c)))
         g = goals[fld.source_index[r, c]]
         ev = evaluate_path(i, (int(r), int(c)), (int(g[0]), int(g[1])), path,
-                           float(fld.dist_m[r, c]), obstacle, mpp, objective)
+                           float(fld.dist_m[r, c]), obstacle, mpp, objective,
+                           costmap=simplify_cost)
         best = min(best, ev.energy)
     return best
 
@@ -181,6 +182,28 @@ def test_field_optimum_equals_brute_force_over_its_own_space(seed):
         want = _brute_force(cost, obstacle, 1.0, starts, goals, obj)
         assert res.best is not None
         assert res.best.energy == pytest.approx(want, abs=1e-9), (name, req)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_field_optimum_on_cost_layers_equals_brute_force(seed):
+    """With terrain cost layers the field's value is a cost, not a length: the optimiser
+    bounds by the walked grid length and must still find the brute force's optimum."""
+    cost, obstacle, starts, goals = _small_map(seed)
+    rng = np.random.default_rng(100 + seed)
+    # a smooth cost field of 1-3 per metre, as slope layers give
+    bumps = binary_dilation(rng.random(cost.shape) < 0.03, np.ones((5, 5), bool))
+    layered = np.where(obstacle, np.inf, 1.0 + 2.0 * bumps).astype(np.float32)
+    for name, req in (("deviation", 14.0), ("at-least", 14.0), ("deviation", 21.5),
+                      ("at-least", 30.0)):
+        obj = make_objective(name, req, 0.5)
+        res, _ = field_optimum(layered, obstacle, 1.0, starts, goals, obj,
+                               simplify_cost=layered)
+        want = _brute_force(layered, obstacle, 1.0, starts, goals, obj, simplify_cost=layered)
+        assert res.best is not None
+        assert res.best.energy == pytest.approx(want, abs=1e-9), (name, req)
+        # the scored length is the drivable polyline's, never the path's cost
+        assert res.best.polyline_length_m <= res.best.grid_length_m + 1e-9
+        assert res.best.cost_m >= res.best.grid_length_m - 1e-9
 
 
 # ---- 5. onboard detections are inflated by the half-diagonal --------------------------------
