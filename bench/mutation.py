@@ -61,7 +61,7 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
         f"{OPT}::test_field_le_exhaustive_le_sa")),
     "planner/optimize/exhaustive.py": (None, (f"{OPT}::test_field_le_exhaustive_le_sa",)),
     "planner/cspace.py": (None, (
-        "tests/test_cspace.py",
+        "tests/test_cspace.py", "tests/test_cspace_bounds.py",
         f"{MUT}::test_the_plans_rover_cspace_is_the_footprint_plus_margin",
         f"{MUT}::test_rover_map_file_is_the_plans_rover_cspace")),
 }
