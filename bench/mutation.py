@@ -53,6 +53,7 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
     "planner/optimize/sa.py": (None, (
         OPT, f"{MUT}::test_the_annealer_accepts_fewer_uphill_moves_as_it_cools",
         f"{MUT}::test_the_annealers_steps_are_drawn_in_metres",
+        f"{MUT}::test_the_annealers_proposals_shrink_with_the_temperature_and_never_stay_put",
         f"{MUT}::test_the_annealers_default_seed_is_zero",
         f"{MUT}::test_the_annealer_on_no_starts_evaluates_nothing")),
     "planner/optimize/field.py": (None, (

@@ -114,6 +114,20 @@ def test_the_annealer_accepts_fewer_uphill_moves_as_it_cools(site):
     assert late_acc / late_up < min(0.05, 0.25 * early_acc / early_up), (late_acc, late_up)
 
 
+def test_the_annealers_proposals_shrink_with_the_temperature_and_never_stay_put(site):
+    """The step's spread is step_m x T / T0, floored at min_step_m, and a proposal is always
+    another start (the nearest one to a Gaussian step that is not the current)."""
+    ps = planning_space(site, _cfg(), seed=1)
+    cfg = SAConfig(iterations=150, t0_m=20.0, cooling=0.95, step_m=40.0, min_step_m=3.0)
+    res = anneal(ps.space.problem(), cfg, seed=2)
+    temps = np.array([t["temperature_m"] for t in res.trace])
+    sigma = np.array([t["step_sigma_m"] for t in res.trace])
+    np.testing.assert_allclose(sigma, np.maximum(cfg.step_m * temps / cfg.t0_m, cfg.min_step_m))
+    assert sigma[0] == pytest.approx(40.0) and sigma[-1] == pytest.approx(3.0)
+    for prev, t in zip(res.trace, res.trace[1:]):
+        assert t["candidate"] != prev["current"]
+
+
 # ---- 3. the rover C-space grows with the margin through the facade --------------------------
 def _dilated(occ: np.ndarray, half_m: float, mpp: float) -> np.ndarray:
     """Brute force: every cell whose centre is within Chebyshev ``half_m`` (strictly) of an
