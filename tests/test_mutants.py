@@ -124,7 +124,7 @@ def test_the_annealers_proposals_shrink_with_the_temperature_and_never_stay_put(
     sigma = np.array([t["step_sigma_m"] for t in res.trace])
     np.testing.assert_allclose(sigma, np.maximum(cfg.step_m * temps / cfg.t0_m, cfg.min_step_m))
     assert sigma[0] == pytest.approx(40.0) and sigma[-1] == pytest.approx(3.0)
-    for prev, t in zip(res.trace, res.trace[1:]):
+    for prev, t in zip(res.trace[:-1], res.trace[1:], strict=True):
         assert t["candidate"] != prev["current"]
 
 
