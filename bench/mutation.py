@@ -59,6 +59,7 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
     "planner/optimize/field.py": (None, (
         f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
         f"{MUT}::test_field_optimum_on_cost_layers_equals_brute_force",
+        f"{MUT}::test_field_optimum_at_half_a_metre_a_pixel_equals_brute_force",
         f"{OPT}::test_field_le_exhaustive_le_sa")),
     "planner/optimize/exhaustive.py": (None, (f"{OPT}::test_field_le_exhaustive_le_sa",)),
     "planner/cspace.py": (None, (

@@ -199,6 +199,19 @@ def test_field_optimum_equals_brute_force_over_its_own_space(seed):
 
 
 @pytest.mark.parametrize("seed", range(4))
+def test_field_optimum_at_half_a_metre_a_pixel_equals_brute_force(seed):
+    """The bounds are in metres: at 0.5 m/px a bound left in pixels prunes the optimum."""
+    cost, obstacle, starts, goals = _small_map(seed)
+    for name, req in (("deviation", 7.0), ("at-least", 7.0), ("deviation", 10.7),
+                      ("at-least", 12.0)):
+        obj = make_objective(name, req, 0.25)
+        for simplify in (None, cost):
+            res, _ = field_optimum(cost, obstacle, 0.5, starts, goals, obj, simplify_cost=simplify)
+            want = _brute_force(cost, obstacle, 0.5, starts, goals, obj, simplify_cost=simplify)
+            assert res.best.energy == pytest.approx(want, abs=1e-9), (name, req)
+
+
+@pytest.mark.parametrize("seed", range(4))
 def test_field_optimum_on_cost_layers_equals_brute_force(seed):
     """With terrain cost layers the field's value is a cost, not a length: the optimiser
     bounds by the walked grid length and must still find the brute force's optimum."""
