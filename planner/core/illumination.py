@@ -56,6 +56,12 @@ class Illumination:
         """The built-in scene's sun (``DEFAULT_SUN_ELEVATION_DEG``, ``DEFAULT_SUN_AZIMUTH_DEG``)."""
         return cls(DEFAULT_SUN_ELEVATION_DEG, DEFAULT_SUN_AZIMUTH_DEG)
 
+    def filled_from(self, other: Illumination) -> Illumination:
+        """Each angle of this sun, else ``other``'s (a command line over an image's label)."""
+        return Illumination(
+            other.sun_elevation_deg if self.sun_elevation_deg is None else self.sun_elevation_deg,
+            other.sun_azimuth_deg if self.sun_azimuth_deg is None else self.sun_azimuth_deg)
+
     @property
     def known(self) -> bool:
         """Both angles given."""

@@ -1,5 +1,5 @@
 """Where the planner's elevation comes from (``Terrain``): an orbital DTM the user gives
-(``--dem FILE``, read by ``planner.orbital.dem.load_dem``; the built-in scene writes one made
+(``--dem FILE``, read by ``planner.orbital.dem.read_dem``; the built-in scene writes one made
 like an LROC NAC stereo DTM), or, without one, photoclinometry on the image itself, which the
 plan then says it used and how far to trust it.
 
@@ -23,13 +23,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.core.errors import InputError
 from planner.core.frames import GridFrame
 from planner.core.illumination import Illumination
-from planner.orbital.dem import fit_to_grid, load_dem
+from planner.orbital.dem import describe_source, fit_to_grid, read_dem
+
+if TYPE_CHECKING:
+    from planner.core.georef import GeoRef
 
 KINDS = ("dem", "photoclinometry", "dem+photoclinometry")
 # Measured slope errors (see the module doc); quoted in every plan made on such terrain.
@@ -83,10 +87,12 @@ def terrain_from_dem(elevation_m: np.ndarray, dem_mpp: float, frame: GridFrame,
                    f"resolution")
 
 
-def load_terrain(path: str | Path, frame: GridFrame) -> Terrain:
-    """The planner's terrain from a co-registered GeoTIFF DTM (``--dem FILE``)."""
-    z, _ = load_dem(path, frame.shape, frame.mpp)
-    return terrain_from_dem(z, frame.mpp, frame, f"dem: {path}")
+def load_terrain(path: str | Path, frame: GridFrame, georef: GeoRef | None = None) -> Terrain:
+    """The planner's terrain from a co-registered DTM (``--dem FILE``), placed on the image by
+    ``georef`` when the image has one (``planner.orbital.dem.read_dem``)."""
+    dem = read_dem(path, frame.shape, frame.mpp, georef)
+    return terrain_from_dem(dem.elevation_m, frame.mpp, frame,
+                            describe_source("dem", path=path, note=dem.note))
 
 
 def terrain_from_image(image: np.ndarray, frame: GridFrame,

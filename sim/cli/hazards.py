@@ -118,10 +118,7 @@ def main(args: Any) -> int:
         raise InputError(f"--min-diameter {args.min_diameter:g} m: expected less than "
                          f"--max-diameter {args.max_diameter:g} m")
     img = load_image(args.image, args.mpp)
-    meta = img.illumination  # an angle not given comes from the image's sidecar, if any
-    sun = Illumination(
-        meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
-        meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
+    sun = given.filled_from(img.illumination)  # an angle not given: the image's label/sidecar
     # No feature is wider than the image: a larger limit means "drop none" (and a huge one
     # would overflow MSER's area bound).
     diag_m = float(np.hypot(*img.shape)) * img.mpp

@@ -135,11 +135,7 @@ def run_spec(args: argparse.Namespace, with_sim: bool) -> tuple[RunSpec, dict[st
         img = load_image(args.image, args.mpp)
         # An angle not given on the command line comes from the image's metadata (its sidecar),
         # else stays unknown for detect_site to estimate from the shadows (plan.json site.sun).
-        given = Illumination(args.sun_elevation, args.sun_azimuth)
-        meta = img.illumination
-        sun = Illumination(
-            meta.sun_elevation_deg if given.sun_elevation_deg is None else given.sun_elevation_deg,
-            meta.sun_azimuth_deg if given.sun_azimuth_deg is None else given.sun_azimuth_deg)
+        sun = Illumination(args.sun_elevation, args.sun_azimuth).filled_from(img.illumination)
         if sun.known:
             cfg = cfg.replace(illumination=sun)
         source = GivenImage(img.pixels, img.mpp, sun_elevation_deg=sun.sun_elevation_deg,

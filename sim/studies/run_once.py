@@ -255,13 +255,8 @@ def _planning_terrain(src: BuiltinScene | GivenImage, r: RunResult, mpp: float,
     if isinstance(src, GivenImage):
         if src.dem_path is None:
             return None
-        if src.georef is not None:  # placed by its georeference, as the drive's terrain is
-            from planner.orbital.dem import describe_source, read_dem
-
-            dem = read_dem(src.dem_path, r.image.shape[:2], mpp, src.georef)
-            return terrain_from_dem(dem.elevation_m, mpp, GridFrame(r.image.shape[:2], mpp),
-                                    describe_source("dem", path=src.dem_path, note=dem.note))
-        return load_terrain(src.dem_path, GridFrame(r.image.shape[:2], mpp))
+        # placed by its georeference when it has one, as the drive's terrain is
+        return load_terrain(src.dem_path, GridFrame(r.image.shape[:2], mpp), src.georef)
     from sim.scene.cache import SceneCache
 
     d = SceneCache.from_option(scene_cache).dtm(r.scene)  # a cached scene's, read back
