@@ -43,8 +43,8 @@ REPO = Path(__file__).resolve().parents[1]
 OPT = "tests/test_optimize.py"
 MUT = "tests/test_mutants.py"
 TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
-    "sim/report.py": (("mission_passed", "verdict_reason"),
-                      ("tests/test_sim_report.py", "tests/test_verdicts.py")),
+    "sim/report/verdict.py": (("mission_passed", "verdict_reason"),
+                              ("tests/test_sim_report.py", "tests/test_verdicts.py")),
     "sim/stop_rules.py": (None, ("tests/test_stop_rules.py", "tests/test_verdicts.py")),
     "planner/objective.py": (None, (
         f"{OPT}::test_objectives", f"{MUT}::test_an_objective_without_a_margin_targets_the_"
