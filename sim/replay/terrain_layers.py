@@ -1,4 +1,4 @@
-"""The terrain layers of a plan as arrays for the replay (``sim.replay.log_terrain`` logs
+"""The terrain layers of a plan as arrays for the replay (``sim.replay.orbit.log_terrain`` logs
 them; no rerun here): the slope layer's classes, the goal camera's viewshed over the pit, the
 vantages' colours by view, the route cut into short strips coloured by the slope under it."""
 
@@ -8,21 +8,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sim.replay_data import rc_xy
+from sim.replay.data import rc_xy
+from sim.replay.style import CLS_SLOPE_HIGH, CLS_SLOPE_MID, CLS_SLOPE_OVER, CLS_VIEW, CLS_WALL
 
 if TYPE_CHECKING:
     from planner.mission import Plan
 
-# Slope layer classes (gentle ground stays class 0, transparent) and the viewshed's.
-CLS_SLOPE_MID, CLS_SLOPE_HIGH, CLS_SLOPE_OVER, CLS_WALL, CLS_VIEW = 5, 6, 7, 8, 9
 SLOPE_GENTLE_DEG = 5.0
-ANNOTATIONS = [
-    (CLS_SLOPE_MID, "slope 5 deg to half the plan's limit", (255, 230, 0, 60)),
-    (CLS_SLOPE_HIGH, "slope half the limit to the limit", (255, 130, 0, 110)),
-    (CLS_SLOPE_OVER, "slope over the plan's limit", (230, 0, 40, 150)),
-    (CLS_WALL, "wall (steeper than terrain.wall_slope_deg)", (150, 0, 120, 190)),
-    (CLS_VIEW, "pit surface in sight of the goal's camera", (120, 255, 255, 150)),
-]
 
 
 def slope_classes(slope_deg: np.ndarray, limit_deg: float, wall: np.ndarray) -> np.ndarray:
