@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import multiprocessing
 import os
 import sys
 import tempfile
@@ -27,6 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 # Every mode builds its scenes (the scene cache would let the later modes read what the
 # first built, and the comparison is of the engines); bench_throughput.py measures the cache.
 os.environ["ROVER_MISSION_SCENE_CACHE"] = "off"
+
+from campaign_common import add_grid_arguments, cpu_ceiling, grid_from_args
 
 from sim.studies.campaign import (
     CampaignGrid,
@@ -55,25 +56,6 @@ def timed_campaign(tasks: list[dict], opts: EngineOptions, task_fn=run_task) -> 
     return wall
 
 
-def _burn(n: int) -> float:
-    t = time.perf_counter()
-    x = 0
-    for i in range(n):
-        x += i
-    return time.perf_counter() - t
-
-
-def cpu_ceiling(n: int = 10_000_000) -> float:
-    """Throughput ratio of a CPU-bound pure-Python loop in 2 processes against 1: what this
-    machine allows any 2-worker engine at best (2.0 on two free cores)."""
-    one = _burn(n)
-    with multiprocessing.get_context("spawn").Pool(2) as pool:
-        t = time.perf_counter()
-        pool.map(_burn, [n, n])
-        two = time.perf_counter() - t
-    return 2 * one / two
-
-
 def dask_walls(tasks: list[dict], warm: list[dict], workers: int, base: dict
                ) -> tuple[float, float, float]:
     """(cluster start s, warm-up campaign s, measured campaign s) on a fresh local cluster;
@@ -96,19 +78,10 @@ def dask_walls(tasks: list[dict], warm: list[dict], workers: int, base: dict
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tasks", type=int, default=8)
-    ap.add_argument("--extent-m", type=float, default=512.0)
-    ap.add_argument("--requirement-m", type=float, default=100.0)
-    ap.add_argument("--band", default="70,180")
-    ap.add_argument("--hidden-rocks", type=int, default=1)
+    add_grid_arguments(ap)
     ap.add_argument("--stub-tasks", type=int, default=60)
     args = ap.parse_args()
-    inner, outer = (float(v) for v in args.band.split(","))
-    grid = CampaignGrid(scene_seeds=tuple(range(1, args.tasks + 1)), extent_m=args.extent_m,
-                        hidden_rocks=(args.hidden_rocks,),
-                        mission={"requirement_m": args.requirement_m,
-                                 "band": {"inner_m": inner, "outer_m": outer,
-                                          "candidates": 2000}})
+    grid = grid_from_args(args)
     tasks = expand_grid(grid)
     n = len(tasks)
     topts = TaskOptions(timeout_s=0, replay_sample=0.0, cache_plans=False)
@@ -134,7 +107,7 @@ def main() -> int:
               f"({wall / loop:.2f}x the loop); cluster start {start:.1f} s, warm-up "
               f"{warmup:.1f} s")
     print(f"  scaling 1 -> 2 workers: {rate[2] / rate[1]:.2f}x tasks/min; this machine's "
-          f"ceiling (a CPU-bound loop in 2 processes vs 1): {cpu_ceiling():.2f}x")
+          f"ceiling (a CPU-bound loop in 2 processes vs 1): {cpu_ceiling(2):.2f}x")
 
     m = args.stub_tasks
     stubs = expand_grid(CampaignGrid(scene_seeds=tuple(range(m))), validate=False)
