@@ -41,12 +41,16 @@ _SCENES: dict[tuple[int, float, float], Any] = {}
 
 
 def _scene(seed: int, extent_m: float, mpp: float) -> Any:
-    """The scene at one resolution, generated once per worker process."""
-    from sim.scene import SceneParams, generate_scene
+    """The scene at one resolution, once per worker process, through the scene cache (read
+    back when an earlier run or another worker built it; its images then come from the cache
+    too, ``sim.scene.cache``)."""
+    from sim.scene import SceneParams
+    from sim.scene.cache import SceneCache
 
     key = (seed, float(extent_m), float(mpp))
     if key not in _SCENES:
-        _SCENES[key] = generate_scene(SceneParams(seed=seed, extent_m=extent_m, mpp=mpp))
+        _SCENES[key] = SceneCache.from_option(None).scene(
+            SceneParams(seed=seed, extent_m=extent_m, mpp=mpp))
     return _SCENES[key]
 
 
