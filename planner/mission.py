@@ -15,6 +15,7 @@ and says so in the plan's notes. Each stage is its own module, plain data in and
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,6 +170,12 @@ def _image_sun(site: SiteMap) -> Illumination | None:
     return None if e is None or a is None else Illumination(e, a)
 
 
+# ``refine_with_shading``'s signature: a caller may pass a memo of it (the built-in scene's
+# cache, ``sim.scene.cache``) so that a DTM refined once for an image is read back.
+RefineFn = Callable[[Terrain, np.ndarray, Illumination, float, tuple[int, int, int, int]],
+                    Terrain]
+
+
 # Beyond the LZ band's outer edge (and the lander's disc) a route strays this far at most.
 WINDOW_MARGIN_M = 60.0
 
@@ -185,10 +192,12 @@ def planning_window(pit_center_px: tuple[float, float], frame: GridFrame,
 
 
 def image_terrain(image: np.ndarray, site: SiteMap, terrain: Terrain | None,
-                  config: MissionConfig, log: Log | None = None) -> Terrain | None:
+                  config: MissionConfig, log: Log | None = None,
+                  refine: RefineFn | None = None) -> Terrain | None:
     """The terrain ``plan_mission`` plans on: a given DTM refined by photoclinometry from the
-    image (``terrain.refine_m`` > 0 and the sun known), the DTM as is, or without one
-    photoclinometry alone (the sun known); None when there is nothing to plan on."""
+    image (``terrain.refine_m`` > 0 and the sun known; by ``refine``, default
+    ``refine_with_shading``), the DTM as is, or without one photoclinometry alone (the sun
+    known); None when there is nothing to plan on."""
     sun = _image_sun(site)
     if sun is None or (terrain is not None and config.terrain.refine_m <= 0):
         return terrain
@@ -197,9 +206,9 @@ def image_terrain(image: np.ndarray, site: SiteMap, terrain: Terrain | None,
         if terrain is None:
             terrain = terrain_from_image(image, site.frame, sun)
         elif terrain.kind == "dem":
-            terrain = refine_with_shading(terrain, image, sun, config.terrain.refine_m,
-                                          planning_window(site.pit.center_px, site.frame,
-                                                          config))
+            terrain = (refine or refine_with_shading)(
+                terrain, image, sun, config.terrain.refine_m,
+                planning_window(site.pit.center_px, site.frame, config))
     site.timings_s.update(t)
     return terrain
 
@@ -208,14 +217,14 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
                  pit_center_px: tuple[float, float] | None = None, seed: int = 0,
                  progress: bool = False, log: Log | None = None,
                  source: str = "array", sun_elevation_deg: float | None = None,
-                 terrain: Terrain | None = None) -> Plan:
+                 terrain: Terrain | None = None, refine: RefineFn | None = None) -> Plan:
     """Plan a landing zone, rover route and rim goal from an orbital image:
     ``plan_on_map(detect_site(image, mpp, mission.illumination, mission.hazards), mission,
     terrain=terrain)``. ``terrain`` is a co-registered orbital DTM on the image grid
     (``planner.terrain.load_terrain`` for ``--dem FILE``). With ``terrain.source = "auto"`` and
     the image's sun known, a DTM is refined by photoclinometry from the image below
-    ``terrain.refine_m``, and without a DTM the plan is made on photoclinometry alone; the
-    plan's notes say which.
+    ``terrain.refine_m`` (by ``refine``: ``refine_with_shading`` or a caller's memo of it),
+    and without a DTM the plan is made on photoclinometry alone; the plan's notes say which.
 
     ``image`` is 2-D uint8/uint16 (row 0 north), ``mpp`` metres per pixel, ``pit_center_px`` an
     optional ``(col, row)`` hint. ``sun_elevation_deg``, when given, overrides the
@@ -232,5 +241,5 @@ def plan_mission(image: np.ndarray, mpp: float, mission: MissionConfig | None = 
                        allow_unresolved=cfg.allow_unresolved, pit_center_px=pit_center_px,
                        log=log, source=source)
     if cfg.terrain.source == "auto":
-        terrain = image_terrain(image, site, terrain, cfg, log)
+        terrain = image_terrain(image, site, terrain, cfg, log, refine)
     return plan_on_map(site, cfg, seed, terrain=terrain, progress=progress, log=log)

@@ -16,8 +16,10 @@ Layout: ``<root>/scenes/<key>/`` holds ``*.npy`` arrays and ``meta.json`` (param
 pit), built in a temporary folder and renamed into place (atomic: a reader sees a whole entry
 or none; when two processes build the same entry, the first rename wins and the other's copy
 is dropped: both are identical). Images are ``<root>/scenes/<key>/image-<render key>.npy``
-and orbital DTM products ``dtm-<params key>.npz``, each written atomically. An entry that
-cannot be read is rebuilt.
+and orbital DTM products ``dtm-<params key>.npz``, each written atomically; the planner's DTM
+refined by the image's shading (``refined_terrain``, a memo of a pure function keyed by its
+inputs' bytes) is ``<root>/terrain/refined-<key>.npz``. An entry that cannot be read is
+rebuilt.
 
 Root: the ``ROVER_MISSION_SCENE_CACHE`` environment variable (a folder, or ``off`` to disable),
 else ``$XDG_CACHE_HOME/rover-mission`` (``~/.cache/rover-mission``). A default-size scene takes
@@ -35,7 +37,7 @@ import uuid
 import weakref
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +49,10 @@ from sim.scene.generate import Hazard, Scene, SceneParams, generate_scene
 from sim.scene.pit import PitTruth
 from sim.scene.render import render_orbital
 
+if TYPE_CHECKING:
+    from planner.core.illumination import Illumination
+    from planner.terrain import Terrain
+
 ENV_VAR = "ROVER_MISSION_SCENE_CACHE"
 OFF = ("off", "none", "0", "false", "no")
 FORMAT_VERSION = 1  # of the entry layout below
@@ -54,6 +60,7 @@ _ARRAYS = ("elevation_m", "albedo", "hazard_mask", "rocks", "craters", "mounds")
 _MMAP = ("elevation_m", "albedo", "hazard_mask")  # the big ones; tables are read whole
 _SOURCE_DIRS = ("sim/scene", "planner/core")
 _code_version: str | None = None
+_planner_code_version: str | None = None
 # Scenes this module made or read back: only their images may come from the cache (a scene
 # built or edited elsewhere has the same params but maybe not the same content).
 _FROM_CACHE: weakref.WeakSet[Scene] = weakref.WeakSet()
@@ -78,6 +85,22 @@ def code_version() -> str:
                  f"numba {numba.__version__} format {FORMAT_VERSION}".encode())
         _code_version = h.hexdigest()
     return _code_version
+
+
+def planner_code_version() -> str:
+    """Hash of the planner's terrain code (what a refined DTM is made by) and of the numerical
+    library versions, with ``code_version``'s (computed once per process)."""
+    global _planner_code_version
+    if _planner_code_version is None:
+        root = Path(__file__).resolve().parents[2]
+        h = hashlib.sha256(code_version().encode())
+        for f in sorted([*(root / "planner/terrain").glob("*.py"),
+                         *(root / "planner/orbital").glob("photoclinometry*.py"),
+                         root / "planner/orbital/dem.py"]):
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(f.read_bytes())
+        _planner_code_version = h.hexdigest()
+    return _planner_code_version
 
 
 def _digest(obj: Any) -> str:
@@ -239,6 +262,53 @@ class SceneCache:
         except OSError:
             pass
         return d
+
+    # -- the planner's refined DTM -----------------------------------------------------------
+
+    def refined_terrain(self, dem: Terrain, image: np.ndarray, illumination: Illumination,
+                        split_m: float, window_px: tuple[int, int, int, int]) -> Terrain:
+        """``planner.terrain.refine_with_shading(dem, image, ...)`` read back, or made and
+        stored: a memo keyed by the bytes of the DTM and the image, the sun, the split, the
+        window and the planner's terrain code (``planner_code_version``), so any input gives
+        its own entry and the plan made on it is the same byte for byte. Its signature is
+        ``planner.mission.RefineFn``'s (``plan_mission(refine=...)``)."""
+        from planner.terrain import Terrain, refine_with_shading
+
+        if self.root is None:
+            return refine_with_shading(dem, image, illumination, split_m, window_px)
+        z, img = np.ascontiguousarray(dem.elevation_m), np.ascontiguousarray(image)
+        h = hashlib.sha256(planner_code_version().encode())
+        for a in (z, img):
+            h.update(f"{a.dtype.str}{a.shape}".encode())
+            h.update(memoryview(a).cast("B"))
+        h.update(json.dumps([dem.kind, dem.source, dem.trust, dem.frame.shape, dem.frame.mpp,
+                             list(dem.frame.center_xy_m), illumination.sun_elevation_deg,
+                             illumination.sun_azimuth_deg, float(split_m),
+                             [int(v) for v in window_px]]).encode())
+        path = self.root / "terrain" / f"refined-{h.hexdigest()[:32]}.npz"
+        if path.is_file():
+            t0 = time.perf_counter()
+            try:
+                with np.load(path) as f:
+                    out = Terrain(f["elevation_m"], dem.frame, str(f["kind"]), str(f["source"]),
+                                  str(f["trust"]))
+                self.stats.image_hits += 1
+                self.stats.load_s += time.perf_counter() - t0
+                return out
+            except (OSError, ValueError, KeyError, InputError):
+                pass  # damaged: made again below
+        t0 = time.perf_counter()
+        out = refine_with_shading(dem, image, illumination, split_m, window_px)
+        self.stats.image_builds += 1
+        self.stats.build_s += time.perf_counter() - t0
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(path) as tmp:
+                np.savez(tmp, elevation_m=out.elevation_m, kind=np.str_(out.kind),
+                         source=np.str_(out.source), trust=np.str_(out.trust))
+        except OSError:
+            pass  # a cache that cannot be written is only slower
+        return out
 
     def _render(self, scene: Scene, angles: tuple[float, float, float, float]) -> np.ndarray:
         t0 = time.perf_counter()

@@ -234,11 +234,19 @@ def _plan_stage(spec: RunSpec, r: RunResult, log: Callable[[str], None] | None,
     if src.sun_elevation_deg is not None or src.sun_azimuth_deg is not None:
         mission = mission.replace(illumination=Illumination(src.sun_elevation_deg,
                                                             src.sun_azimuth_deg))
+    refine = None
+    if isinstance(src, BuiltinScene):
+        from sim.scene.cache import SceneCache
+
+        # The built-in scene's DTM refined by its image's shading, like the scene and image,
+        # is made once per machine (a memo keyed by its inputs: the plan is the same).
+        cache = SceneCache.from_option(spec.scene_cache)
+        refine = cache.refined_terrain if cache.enabled else None
     with _Stage(r, "plan", "plan_s"):
         terrain = _planning_terrain(src, r, mpp, mission, spec.scene_cache)
         r.plan = plan_mission(r.image, mpp, mission, pit_center_px=spec.pit_center_px,
                               seed=spec.seed, progress=progress, log=log, source=source,
-                              terrain=terrain)
+                              terrain=terrain, refine=refine)
 
 
 def _planning_terrain(src: BuiltinScene | GivenImage, r: RunResult, mpp: float,
