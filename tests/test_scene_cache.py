@@ -157,6 +157,7 @@ def test_a_plan_from_the_cache_is_the_plan_without_it(tmp_path):
         docs.append(json.dumps(d, sort_keys=True))
     assert docs[0] == docs[1] == docs[2]
     assert (tmp_path / "scenes" / scene_key(SMALL)).is_dir()
+    assert len(list((tmp_path / "terrain").glob("refined-*.npz"))) == 1  # the warm run read it
 
 
 def test_the_dtm_product_read_back_is_the_one_made(tmp_path, reference):
@@ -176,3 +177,32 @@ def test_the_dtm_product_read_back_is_the_one_made(tmp_path, reference):
     assert again.stats.image_builds == 1
     assert np.array_equal(other.elevation_m,
                           orbital_dtm(ref, DTMParams(vertical_sigma_m=0.5)).elevation_m)
+
+
+def test_the_refined_dtm_memo_is_refine_with_shading(tmp_path, reference):
+    from planner.core.illumination import Illumination
+    from planner.terrain import refine_with_shading, terrain_from_dem
+    from sim.scene.dtm import orbital_dtm
+
+    ref, img = reference
+    d = orbital_dtm(ref)
+    dem = terrain_from_dem(d.elevation_m, d.frame.mpp, ref.frame, d.description)
+    sun, window = Illumination(*SUN), (100, 400, 120, 380)
+    want = refine_with_shading(dem, img, sun, 4.0, window)
+    made = SceneCache(tmp_path).refined_terrain(dem, img, sun, 4.0, window)
+    again = SceneCache(tmp_path)  # a new process: read back
+    got = again.refined_terrain(dem, img, sun, 4.0, window)
+    assert again.stats.image_hits == 1 and again.stats.image_builds == 0
+    for t in (made, got):
+        assert np.array_equal(t.elevation_m, want.elevation_m) and t.frame == want.frame
+        assert (t.kind, t.source, t.trust) == (want.kind, want.source, want.trust)
+    # Any input is in the key: another image, window or split is made, not read back.
+    other = img.copy()
+    other[200, 200] ^= 1
+    for args in ((other, sun, 4.0, window), (img, sun, 4.0, (100, 400, 120, 381)),
+                 (img, sun, 5.0, window), (img, Illumination(31.0, 125.0), 4.0, window)):
+        t = again.refined_terrain(dem, *args)
+        assert np.array_equal(t.elevation_m, refine_with_shading(dem, *args).elevation_m)
+    assert again.stats.image_builds == 4 and len(list((tmp_path / "terrain").iterdir())) == 5
+    assert np.array_equal(SceneCache(None).refined_terrain(dem, img, sun, 4.0, window)
+                          .elevation_m, want.elevation_m)
