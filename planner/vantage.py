@@ -16,8 +16,9 @@ centre at ``z + mast``) to a target ``T`` (a cell centre on the ground), the ter
 between cell centres, must stay strictly below the segment ``E T`` at every sample every half
 cell along it (the samples at ``k / n`` of the way for ``k = 1 .. n - 1``, ``n = ceil(2 L)``
 with ``L`` the length in cells, leaving out the last half cell at the target itself). The
-scoring kernel evaluates it for many eyes and targets at once (numba, both cores) and stops a
-ray at its first blocked sample, from the eye's side, where the rim usually blocks.
+scoring kernel evaluates it for many eyes and targets at once (numba, both cores), stops a
+ray at its first blocked sample, from the eye's side, where the rim usually blocks, and skips
+the stretches of a ray that clear the highest ground under them (``BLOCK``: the same answer).
 """
 
 from __future__ import annotations
@@ -65,8 +66,64 @@ def _sees(z, er, ec, ez, tr, tc):  # pragma: no cover - compiled
     return True
 
 
+# The kernels test a ray's samples ``SEGMENT`` at a time against the highest cell of the
+# ``BLOCK x BLOCK`` blocks under them: a bilinear sample never exceeds its four cells, so a
+# segment whose sight line clears that height by ``CLEAR_M`` is clear at every sample and is
+# not sampled; any other segment is sampled as ``_sees`` does. Same answer, sample for sample
+# (the margin is far above the rounding of a bilinear mix), a fraction of the samples.
+BLOCK = 8
+SEGMENT = 24
+CLEAR_M = 1e-6
+
+
+def block_max(z: np.ndarray, block: int = BLOCK) -> np.ndarray:
+    """The highest value of each ``block x block`` block of ``z`` (edge blocks partial)."""
+    r, c = z.shape
+    rb, cb = -(-r // block), -(-c // block)
+    p = np.full((rb * block, cb * block), -np.inf)
+    p[:r, :c] = z
+    return p.reshape(rb, block, cb, block).max(axis=(1, 3))
+
+
+@nb.njit(cache=True)
+def _sees_bounded(z, bmax, er, ec, ez, tr, tc):  # pragma: no cover - compiled
+    """``_sees`` with whole segments cleared by the block maxima ``bmax`` (see ``BLOCK``)."""
+    rows, cols = z.shape
+    dr = tr - er
+    dc = tc - ec
+    n = math.ceil(2.0 * math.sqrt(dr * dr + dc * dc))
+    tz = z[tr, tc]
+    k = 1
+    while k < n:
+        k1 = min(k + SEGMENT, n)
+        f0 = k / n
+        f1 = (k1 - 1) / n
+        ra = er + f0 * dr
+        rb = er + f1 * dr
+        ca = ec + f0 * dc
+        cb = ec + f1 * dc
+        # the cells whose values the segment's bilinear samples mix (as _bilinear clamps)
+        rlo = min(max(math.floor(min(ra, rb)), 0), rows - 2)
+        rhi = min(max(math.floor(max(ra, rb)), 0), rows - 2) + 1
+        clo = min(max(math.floor(min(ca, cb)), 0), cols - 2)
+        chi = min(max(math.floor(max(ca, cb)), 0), cols - 2) + 1
+        top = -np.inf
+        for bi in range(rlo // BLOCK, rhi // BLOCK + 1):
+            for bj in range(clo // BLOCK, chi // BLOCK + 1):
+                top = max(top, bmax[bi, bj])
+        if top < min(ez + f0 * (tz - ez), ez + f1 * (tz - ez)) - CLEAR_M:
+            k = k1
+            continue
+        for kk in range(k, k1):
+            f = kk / n
+            if _bilinear(z, er + f * dr, ec + f * dc) >= ez + f * (tz - ez):
+                return False
+        k = k1
+    return True
+
+
 @nb.njit(cache=True, parallel=True)
-def _view_kernel(z, eyes, eye_z, targets, weights):  # pragma: no cover - compiled
+def _view_kernel(z, bmax, eyes, eye_z, targets, weights):  # pragma: no cover - compiled
     k = eyes.shape[0]
     out = np.zeros(k, dtype=np.float64)
     for i in nb.prange(k):
@@ -74,17 +131,17 @@ def _view_kernel(z, eyes, eye_z, targets, weights):  # pragma: no cover - compil
         ec = eyes[i, 1]
         seen = 0.0
         for j in range(targets.shape[0]):
-            if _sees(z, er, ec, eye_z[i], targets[j, 0], targets[j, 1]):
+            if _sees_bounded(z, bmax, er, ec, eye_z[i], targets[j, 0], targets[j, 1]):
                 seen += weights[j]
         out[i] = seen
     return out
 
 
 @nb.njit(cache=True, parallel=True)
-def _viewshed_kernel(z, er, ec, ez, cells):  # pragma: no cover - compiled
+def _viewshed_kernel(z, bmax, er, ec, ez, cells):  # pragma: no cover - compiled
     out = np.zeros(cells.shape[0], dtype=np.bool_)
     for j in nb.prange(cells.shape[0]):
-        out[j] = _sees(z, er, ec, ez, cells[j, 0], cells[j, 1])
+        out[j] = _sees_bounded(z, bmax, er, ec, ez, cells[j, 0], cells[j, 1])
     return out
 
 
@@ -106,7 +163,8 @@ def viewshed(z: np.ndarray, eye_rc: tuple[int, int], eye_height_m: float,
     er, ec = (int(v) for v in eye_rc)
     out = np.zeros(zz.shape, dtype=bool)
     if len(cells):
-        vis = _viewshed_kernel(zz, er, ec, zz[er, ec] + float(eye_height_m), cells)
+        vis = _viewshed_kernel(zz, block_max(zz), er, ec, zz[er, ec] + float(eye_height_m),
+                               cells)
         out[cells[vis, 0], cells[vis, 1]] = True
     return out
 
@@ -196,6 +254,6 @@ def score_vantages(z: np.ndarray, mpp: float, edge: np.ndarray, cells_rc: np.nda
     w = w / w.sum()
     cells = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
     eye_z = zz[cells[:, 0], cells[:, 1]] + float(mast_height_m) if len(cells) else np.zeros(0)
-    view = _view_kernel(zz, cells, eye_z, tgt, w) if len(cells) else np.zeros(0)
+    view = _view_kernel(zz, block_max(zz), cells, eye_z, tgt, w) if len(cells) else np.zeros(0)
     return Vantages(cells, np.asarray(view, dtype=np.float64), np.asarray(edge_m, np.float64),
                     tgt, w, float(mast_height_m), float(min_view))

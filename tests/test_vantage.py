@@ -106,3 +106,34 @@ def test_band_cells_keep_the_stand_off_and_stand_on_passable_ground():
     assert np.all((edge_m > 3.0) & (edge_m <= 13.0))
     d = ndimage.distance_transform_edt(~pit)
     np.testing.assert_allclose(edge_m, d[cells[:, 0], cells[:, 1]], atol=1e-3)
+
+
+def test_the_scoring_kernel_is_line_of_sight_pair_by_pair():
+    """The kernels skip stretches of a ray that clear the highest ground under them: the view
+    must still be the weighted sum of ``line_of_sight`` (every sample tested) exactly, on a
+    DTM large enough that many stretches are skipped and many are not."""
+    from planner.vantage import _sees, _sees_bounded, block_max
+
+    rng = np.random.default_rng(7)
+    size = 150
+    z = ndimage.gaussian_filter(rng.normal(0.0, 4.0, (size, size)), 2.0)
+    rr, cc = np.indices(z.shape)
+    r = np.hypot(rr - 75, cc - 70)
+    z -= 25.0 * ndimage.gaussian_filter((r < 30).astype(float), 1.5)
+    edge = r < 32
+    cells = np.array([[75, 110], [75, 106], [30, 70], [120, 95], [74, 28], [40, 40]])
+    v = score_vantages(z, 1.0, edge, cells, np.zeros(len(cells)), 1.5, 0.0)
+    zz = np.ascontiguousarray(z, np.float64)
+    bm = block_max(zz)
+    skipped_rays = 0
+    for i, e in enumerate(cells):
+        ez = zz[e[0], e[1]] + 1.5
+        seen = np.array([line_of_sight(z, tuple(e), 1.5, tuple(t)) for t in v.targets_rc])
+        assert v.view[i] == pytest.approx(float(np.sum(v.weights * seen)), abs=1e-12)
+        for t, s in zip(v.targets_rc[::7], seen[::7], strict=True):
+            assert _sees_bounded(zz, bm, e[0], e[1], ez, t[0], t[1]) == s
+            assert _sees(zz, e[0], e[1], ez, t[0], t[1]) == s
+            skipped_rays += s
+    assert 0.02 < v.view.min() and v.view.max() < 0.95 and skipped_rays > 20
+    # the block maxima bound every cell of their block
+    assert np.all(np.repeat(np.repeat(bm, 8, 0), 8, 1)[:size, :size] >= zz)
