@@ -180,6 +180,54 @@ def test_a_hung_task_cannot_block_the_campaign(tmp_path):
     assert a["cause"] == b["cause"] == "pass"
 
 
+def test_free_workers_get_the_draws_of_their_own_plan():
+    """The Dask engine's queue: a worker is given the next draw of the plan it made last, so
+    two workers alternating over 3 plans x 3 draws make 4 plans, not one per task."""
+    from sim.studies.campaign.engine import _Queue
+    from sim.studies.campaign.task import plan_key
+
+    tasks = expand_grid(small_grid(scene_seeds=(1, 2, 3), draw_seeds=(0, 1, 2)))
+    q = _Queue([(task_key(p), p) for p in tasks])
+    made, last, order = set(), {}, []
+    for turn in range(len(tasks)):
+        w = "AB"[turn % 2]
+        key, params = q.pop_for(w, "AB")
+        order.append(key)
+        pk = plan_key(params)
+        if last.get(w) != pk:
+            made.add((w, pk))
+        last[w] = pk
+    assert not q and sorted(order) == sorted(task_key(p) for p in tasks)
+    assert len(made) == 4 and len({pk for _, pk in made}) == 3
+    # A retry goes first of its plan; a worker gone from the cluster holds no plan.
+    q = _Queue([(task_key(p), p) for p in tasks[:2]])
+    first = q.pop_for("A", "AB")
+    q.push_front(first)
+    assert q.pop_for("B", "B") == first
+
+
+@pytest.mark.slow
+def test_dask_workers_share_a_plan_across_its_draws(tmp_path):
+    """Two workers, two plans of two draws: each plan is made once, on one worker, and its
+    second draw is served by that worker's plan cache."""
+    import distributed  # a test dependency: missing, the test fails
+    tasks = expand_grid(small_grid(scene_seeds=(1, 2), draw_seeds=(0, 1)))
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, host="127.0.0.1")
+    try:
+        distributed.Client(cluster, set_as_default=False).wait_for_workers(2, timeout=60)
+        run = run_campaign(tasks, tmp_path, quiet(scheduler=cluster.scheduler_address),
+                           log=lambda m: None)
+    finally:
+        cluster.close()
+    rows = table_rows(tmp_path)
+    assert run.complete and len(rows) == 4
+    assert sum(r["plan_cached"] for r in rows) == 2
+    for seed in (1, 2):
+        mine = [r for r in rows if r["scene_seed"] == seed]
+        assert len({r["worker"] for r in mine}) == 1, mine
+
+
 # ---- (2) resume --------------------------------------------------------------------------
 def test_interrupted_campaign_resumes_without_rerunning(tmp_path):
     tasks = [*expand_grid(small_grid(scene_seeds=(2,), draw_seeds=(0, 1, 2))), no_plan_task()]

@@ -9,7 +9,7 @@ import os
 import queue
 import time
 import uuid
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +27,7 @@ from sim.studies.campaign.options import (  # re-exported: the engine's public n
 )
 from sim.studies.campaign.summary import summarize
 from sim.studies.campaign.table import ResultsTable
-from sim.studies.campaign.task import TaskOptions, failure_row, run_task
+from sim.studies.campaign.task import TaskOptions, failure_row, plan_key, run_task
 
 __all__ = ["CONNECT_TIMEOUT_S", "CampaignRun", "EngineOptions", "check_reachable", "run_campaign"]
 
@@ -110,14 +110,50 @@ def _run_serial(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writ
     return 0
 
 
+class _Queue:
+    """The tasks still to submit, grouped by plan (``plan_key``) in grid order, and which
+    plan each worker made last: a free worker is given a draw of its own plan when one is
+    left (its plan cache then serves it), else the first plan no other worker holds, else
+    any. Without it, two workers taking a plan's draws in turn would each make every plan."""
+
+    def __init__(self, todo: list[tuple[str, dict[str, Any]]]) -> None:
+        self.plans: dict[str, deque[tuple[str, dict[str, Any]]]] = {}
+        for item in todo:
+            self.plans.setdefault(plan_key(item[1]), deque()).append(item)
+        self.owner: dict[str, str] = {}  # worker address -> plan key given last
+
+    def __bool__(self) -> bool:
+        return bool(self.plans)
+
+    def push_front(self, item: tuple[str, dict[str, Any]]) -> None:
+        """A task to run again (a retry): first of its plan."""
+        pk = plan_key(item[1])
+        self.plans[pk] = self.plans.pop(pk, deque())
+        self.plans[pk].appendleft(item)
+
+    def pop_for(self, worker: str, live: Iterable[str]) -> tuple[str, dict[str, Any]]:
+        pk = self.owner.get(worker)
+        if pk not in self.plans:
+            held = {self.owner.get(w) for w in live if w != worker}
+            pk = next((k for k in self.plans if k not in held), next(iter(self.plans)))
+        q = self.plans[pk]
+        item = q.popleft()
+        if not q:
+            del self.plans[pk]
+        self.owner[worker] = pk
+        return item
+
+
 def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer: _Writer,
               opts: EngineOptions, run_id: str, task_fn: Callable[..., dict[str, Any]],
               log: Callable[[str], None]) -> int:
     """Submit with at most one task per worker thread in flight (so an interrupt leaves
-    little running); rows are written here as futures finish. The backstop counts from when
-    the scheduler first shows a task processing on a worker, not from its submission: a task
-    waiting for a worker that is (re)starting is not running late. Returns the number of tasks
-    lost (cancelled by the cluster: no row; a rerun picks them up)."""
+    little running), each to a free worker, the draws of one plan to the worker that made it
+    (``_Queue``; loosely: a task whose worker died runs on another); rows are written here as
+    futures finish. The backstop counts from when the scheduler first shows a task processing
+    on a worker, not from its submission: a task waiting for a worker that is (re)starting is
+    not running late. Returns the number of tasks lost (cancelled by the cluster: no row; a
+    rerun picks them up)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -143,23 +179,29 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
     backstop = opts.backstop_s if opts.backstop_s is not None else (
         2.0 * opts.timeout_s + 60.0 if opts.timeout_s > 0 else math.inf)
     done_q: queue.Queue[Any] = queue.Queue()
-    # future -> (key, params, wall-clock submit time, monotonic start on a worker or None)
-    inflight: dict[Any, tuple[str, dict[str, Any], float, float | None]] = {}
-    pending = list(reversed(todo))
+    # future -> (key, params, wall-clock submit time, monotonic start on a worker or None,
+    # the worker it was given to)
+    inflight: dict[Any, tuple[str, dict[str, Any], float, float | None, str]] = {}
+    pending = _Queue(todo)
     lost = 0
     try:
         client.wait_for_workers(1, timeout=300)
         while pending or inflight:
-            cap = max(1, sum(client.nthreads().values()))
+            threads = client.nthreads()
+            busy = Counter(v[4] for v in inflight.values())
+            free = [w for w in sorted(threads) for _ in range(threads[w] - busy[w])]
+            cap = max(1, sum(threads.values()))
             while pending and len(inflight) < cap:
-                key, params = pending.pop()
+                worker = free.pop(0) if free else next(iter(sorted(threads)), "")
+                key, params = pending.pop_for(worker, threads)
                 # One Dask key per attempt: a retry under the first key would get the first
                 # attempt's result back.
                 attempt = writer.attempts[key]
                 fut = client.submit(task_fn, params, topts,
                                     key=f"rover-task-{key}-{run_id}-{attempt}", pure=False,
-                                    retries=0)
-                inflight[fut] = (key, params, time.time(), None)
+                                    retries=0, workers=[worker] if worker else None,
+                                    allow_other_workers=True)
+                inflight[fut] = (key, params, time.time(), None, worker)
                 fut.add_done_callback(done_q.put)
             try:
                 finished = [done_q.get(timeout=1.0)]
@@ -173,10 +215,10 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
             for fut in finished:
                 if fut not in inflight:
                     continue
-                key, params, t_wall, _ = inflight.pop(fut)
+                key, params, t_wall, _, _ = inflight.pop(fut)
                 if fut.status == "finished":
                     if not writer.add(fut.result()):
-                        pending.append((key, params))  # held back: retry it
+                        pending.push_front((key, params))  # held back: retry it
                 elif fut.status == "error":
                     # The task function never raises for a run's failure: this is a worker
                     # that died on every attempt (KilledWorker) or a transport failure. The
@@ -185,16 +227,16 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                     if not writer.add({"row": failure_row(
                             params, "error", type(exc).__name__,
                             str(exc).splitlines()[0] if str(exc) else "", t_wall)}):
-                        pending.append((key, params))
+                        pending.push_front((key, params))
                 else:
                     lost += 1
             now = time.monotonic()
             if math.isfinite(backstop) and any(v[3] is None for v in inflight.values()):
                 running = {k for ks in client.processing().values() for k in ks}
-                for fut, (key, params, t_wall, t_run) in list(inflight.items()):
+                for fut, (key, params, t_wall, t_run, w) in list(inflight.items()):
                     if t_run is None and fut.key in running:
-                        inflight[fut] = (key, params, t_wall, now)
-            for fut, (key, params, t_wall, t_run) in list(inflight.items()):
+                        inflight[fut] = (key, params, t_wall, now, w)
+            for fut, (key, params, t_wall, t_run, _) in list(inflight.items()):
                 if t_run is not None and now - t_run > backstop:
                     inflight.pop(fut)
                     # A thread stuck in compiled code cannot be stopped, and it keeps its
@@ -210,7 +252,7 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                             params, "timeout", "TaskTimeout",
                             f"no answer from the worker within the {backstop:g} s backstop",
                             t_wall)}):
-                        pending.append((key, params))
+                        pending.push_front((key, params))
     finally:
         for fut in inflight:
             fut.cancel()

@@ -112,7 +112,9 @@ def clear_plan_cache() -> None:
     _PLAN_CACHE.clear()
 
 
-def _plan_key(params: dict[str, Any]) -> str:
+def plan_key(params: dict[str, Any]) -> str:
+    """The key of a task's plan: its parameters but the hidden-rock draw (the draws of one
+    plan share it, through this process's plan cache)."""
     sub = {k: v for k, v in params.items() if k not in ("hidden_rocks", "draw_seed", "sim")}
     return task_key(sub)
 
@@ -200,7 +202,7 @@ def task_spec(params: dict[str, Any], scene_cache: str | None = None) -> RunSpec
 def _run(params: dict[str, Any], opts: TaskOptions, res: RunResult) -> None:
     """The task's run into ``res`` (so a timeout or an error keeps what was done), through
     the plan cache."""
-    pkey = _plan_key(params)
+    pkey = plan_key(params)
     cached = _PLAN_CACHE.get(pkey) if opts.cache_plans else None
     if isinstance(cached, InputError):
         res.stage = "plan"
@@ -234,7 +236,7 @@ def run_task(params: dict[str, Any], options: TaskOptions | None = None) -> dict
     key = task_key(params)
     row: dict[str, Any] = {"key": key, **flatten_params(params)}
     res = RunResult()
-    cached = bool(opts.cache_plans and _plan_key(params) in _PLAN_CACHE)  # a plan or its error
+    cached = bool(opts.cache_plans and plan_key(params) in _PLAN_CACHE)  # a plan or its error
     started = time.time()
     w0, c0 = time.perf_counter(), time.process_time()
     guard = WallGuard(opts.timeout_s)
