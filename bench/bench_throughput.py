@@ -7,15 +7,19 @@
    before: no scene cache (every process builds each scene it meets; the per-process plan
    cache shares a plan across draws, as it did); after: the scene cache warm (a scene built
    once on this machine, by an earlier campaign or another worker).
-2. Whole-process ``rover-mission plan`` and ``run`` on the default scene (3 runs each, median
-   wall and CPU, peak memory): before: ``--scene-cache off --overlay`` (the scene built and
-   the overlay PNG written, as every run did); after: the defaults (scene cache warm, overlay
-   only when asked).
+2. Whole-process ``rover-mission plan`` and ``run`` on the default scene (``--no-replay``
+   unless ``--replay``; 3 runs each, median wall and CPU, peak memory): ``no-cache`` (with
+   ``--no-cache-too``):
+   ``--scene-cache off --overlay`` (the scene built and the overlay PNG written, as every run
+   did); ``this``: the defaults with the scene cache warm (its first run also fills the
+   planner's memo of the refined DTM); ``baseline`` (with ``--baseline DIR``): an earlier
+   tree's code the same way, timed in the same minutes, and this tree's ratios against it.
 
 Wall-clock figures depend on the machine's load; CPU time (user + system) much less, so both
 are printed. The cache used is a temporary folder (warmed here), never the user's.
 
     python bench/bench_throughput.py [--seeds 0] [--draws 0,1,2] [--runs 3] [--skip-cli]
+        [--skip-campaign] [--baseline DIR] [--replay]
 """
 
 from __future__ import annotations
@@ -117,23 +121,39 @@ def campaign_part(args: argparse.Namespace, env: dict[str, str], cache: str) -> 
 
 
 def cli_part(args: argparse.Namespace, env: dict[str, str], cache: str) -> None:
+    """Whole-process ``plan`` and ``run``: without the scene cache (what every run did before
+    it), this tree with the cache warm, and with ``--baseline`` an earlier tree's code on
+    its own warm cache, with this tree's ratios against it (same machine, same minutes)."""
     exe = [sys.executable, "-c", "import sys; from sim.cli import main; sys.exit(main())"]
-    print(f"whole process, default scene, {args.runs} runs each, median:")
-    warm_cache(cache, (0,), env)
+    extra = [] if args.replay else ["--no-replay"]
+    trees = [("this", env, ["--scene-cache", cache], cache)]
+    if args.no_cache_too:
+        trees.insert(0, ("no-cache", env, ["--scene-cache", "off", "--overlay"], cache))
+    if args.baseline:
+        base_cache = f"{cache}/baseline"  # its code's own keys, beside this tree's
+        trees.insert(1, ("baseline", {**env, "PYTHONPATH": str(Path(args.baseline).resolve())},
+                         ["--scene-cache", base_cache], base_cache))
+    print(f"whole process, default scene, {args.runs} runs each ({' '.join(extra) or 'with replay'}"
+          f"), median (the first run of a tree fills its cache's planner memo: walls listed)")
+    for _, tenv, _, tcache in trees:
+        warm_cache(tcache, (0,), tenv)
     with tempfile.TemporaryDirectory(prefix="bench-throughput-out-") as out:
         for cmd in ("plan", "run"):
             fig = {}
-            for mode, extra in (("before", ["--scene-cache", "off", "--overlay"]),
-                                ("after", ["--scene-cache", cache])):
-                runs = [_child([*exe, cmd, *extra, "--out", f"{out}/{cmd}-{mode}-{i}"], env)
-                        for i in range(args.runs)]
+            for mode, tenv, flags, _ in trees:
+                runs = [_child([*exe, cmd, *flags, *extra, "--out", f"{out}/{cmd}-{mode}-{i}"],
+                               tenv) for i in range(args.runs)]
                 fig[mode] = tuple(statistics.median(r[k] for r in runs) for k in range(3))
-                print(f"  rover-mission {cmd:<4} {mode:<6} wall {fig[mode][0]:6.1f} s, CPU "
+                print(f"  rover-mission {cmd:<4} {mode:<8} wall {fig[mode][0]:6.1f} s, CPU "
                       f"{fig[mode][1]:6.1f} s, peak {fig[mode][2]:5.0f} MB  (walls "
                       + ", ".join(f"{r[0]:.1f}" for r in runs) + ")")
-            b, a = fig["before"], fig["after"]
-            print(f"  rover-mission {cmd}: wall {b[0]:.1f} -> {a[0]:.1f} s, CPU {b[1]:.1f} -> "
-                  f"{a[1]:.1f} s, peak {b[2]:.0f} -> {a[2]:.0f} MB")
+            a = fig["this"]
+            for ref in ("no-cache", "baseline"):
+                if ref in fig:
+                    b = fig[ref]
+                    print(f"  rover-mission {cmd}: {ref} -> this: wall {b[0]:.1f} -> {a[0]:.1f} s "
+                          f"({a[0] / b[0]:.2f}x), CPU {b[1]:.1f} -> {a[1]:.1f} s "
+                          f"({a[1] / b[1]:.2f}x), peak {b[2]:.0f} -> {a[2]:.0f} MB")
 
 
 def main() -> int:
@@ -143,6 +163,13 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3, help="whole-process runs per figure")
     ap.add_argument("--skip-cli", action="store_true", help="only the campaign figures")
     ap.add_argument("--skip-campaign", action="store_true", help="only the command figures")
+    ap.add_argument("--baseline", metavar="DIR", help="an earlier tree of this project (e.g. "
+                    "'git worktree add DIR REV' or 'git archive REV | tar -x -C DIR'): its "
+                    "commands are timed beside this tree's, with ratios")
+    ap.add_argument("--no-cache-too", action="store_true",
+                    help="also time the commands with --scene-cache off --overlay")
+    ap.add_argument("--replay", action="store_true",
+                    help="time the commands with their replay (default: --no-replay)")
     ap.add_argument("--worker", choices=("before", "after"), help=argparse.SUPPRESS)
     ap.add_argument("--cache", help=argparse.SUPPRESS)
     args = ap.parse_args()
