@@ -7,11 +7,9 @@ from __future__ import annotations
 import math
 import os
 import queue
-import re
-import socket
 import time
 import uuid
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,129 +19,17 @@ from planner.core.atomic import atomic_write_bytes, atomic_write_json
 from planner.core.errors import InputError
 from planner.core.progress import Progress
 from sim.studies.campaign.grid import task_key
+from sim.studies.campaign.options import (  # re-exported: the engine's public names
+    CONNECT_TIMEOUT_S,
+    EngineOptions,
+    _security,
+    check_reachable,
+)
 from sim.studies.campaign.summary import summarize
 from sim.studies.campaign.table import ResultsTable
-from sim.studies.campaign.task import TaskOptions, failure_row, run_task
+from sim.studies.campaign.task import TaskOptions, failure_row, plan_key, run_task
 
-
-@dataclass(frozen=True)
-class EngineOptions:
-    """``engine``: ``"dask"`` or ``"serial"``; ``workers``: local worker processes (Dask, no
-    ``scheduler``); ``scheduler``: address of an existing cluster; ``max_tasks``: run at most
-    this many new tasks, then stop (resume later); ``flush_every``: rows per part file;
-    ``backstop_s``: client-side limit per task beyond the in-task guard (default 2 x timeout
-    + 60 s), for a task stuck in compiled code; ``retry``: run a task whose row says it
-    timed out or errored up to this many more times (in this run, and on a resume);
-    ``tls_*``: Dask TLS (``distributed.security.Security``) for ``scheduler``: the CA file,
-    this client's certificate and key (PEM paths).
-
-    A Dask scheduler and its workers are trusted code: results come back as pickles, and
-    unpickling runs whatever the sender chose. Connect only to a cluster you control."""
-
-    engine: str = "dask"
-    workers: int = 2
-    scheduler: str | None = None
-    timeout_s: float = 900.0
-    replay_sample: float = 0.1
-    max_tasks: int | None = None
-    flush_every: int = 1
-    progress: bool = True
-    cache_plans: bool = True
-    backstop_s: float | None = None
-    scene_cache: str | None = None  # on the workers (sim.scene.cache; None: their default)
-    retry: int = 0
-    tls_ca_file: str | None = None
-    tls_cert: str | None = None
-    tls_key: str | None = None
-
-    def __post_init__(self) -> None:
-        _types(self)
-        if self.engine not in ("dask", "serial"):
-            raise InputError(f"--engine: expected dask or serial, got {self.engine!r}")
-        if self.workers < 0:
-            raise InputError(f"--workers: expected >= 0, got {self.workers}")
-        if not self.timeout_s >= 0:
-            raise InputError(f"--timeout-s: expected >= 0 seconds (0 = none), "
-                             f"got {self.timeout_s}")
-        if not 0 <= self.replay_sample <= 1:
-            raise InputError(f"--replay-sample: expected a fraction in [0, 1], "
-                             f"got {self.replay_sample}")
-        if self.max_tasks is not None and self.max_tasks < 0:
-            raise InputError(f"--max-tasks: expected >= 0, got {self.max_tasks}")
-        if self.flush_every < 1:
-            raise InputError(f"--flush-every: expected >= 1, got {self.flush_every}")
-        if self.retry < 0 or self.retry > 100:
-            raise InputError(f"--retry: expected 0..100, got {self.retry}")
-        if self.scheduler is not None:
-            check_scheduler_address(self.scheduler)
-        tls = (self.tls_ca_file, self.tls_cert, self.tls_key)
-        if any(v is not None for v in tls):
-            if not all(v is not None for v in tls):
-                raise InputError("--tls-ca-file, --tls-cert and --tls-key go together")
-            if self.scheduler is None:
-                raise InputError("--tls-ca-file/--tls-cert/--tls-key need --scheduler "
-                                 "tls://HOST:PORT")
-            for opt, v in (("--tls-ca-file", self.tls_ca_file), ("--tls-cert", self.tls_cert),
-                           ("--tls-key", self.tls_key)):
-                if not os.path.isfile(str(v)):
-                    raise InputError(f"{opt} {v}: no such file")
-        if self.scheduler is not None and self.scheduler.startswith("tls://") \
-                and self.tls_ca_file is None:
-            raise InputError(f"--scheduler {self.scheduler}: a tls:// scheduler needs "
-                             f"--tls-ca-file, --tls-cert and --tls-key")
-
-
-_OPTION_TYPES = {"engine": (str,), "workers": (int,), "scheduler": (str, type(None)),
-                 "timeout_s": (int, float), "replay_sample": (int, float),
-                 "max_tasks": (int, type(None)), "flush_every": (int,), "progress": (bool,),
-                 "cache_plans": (bool,), "backstop_s": (int, float, type(None)),
-                 "retry": (int,), "tls_ca_file": (str, type(None)),
-                 "tls_cert": (str, type(None)), "tls_key": (str, type(None))}
-
-
-def _types(o: EngineOptions) -> None:
-    """A wrong type (``workers = "two"`` in a spec) as an ``InputError`` naming the setting."""
-    for name, kinds in _OPTION_TYPES.items():
-        v = getattr(o, name)
-        if not isinstance(v, kinds) or (isinstance(v, bool) and bool not in kinds):
-            want = " or ".join("none" if k is type(None) else k.__name__ for k in kinds)
-            raise InputError(f"campaign {name}: expected {want}, got {v!r}"[:200])
-        if isinstance(v, float) and not math.isfinite(v) and name != "backstop_s":
-            raise InputError(f"campaign {name}: expected a finite number, got {v!r}")
-
-
-_ADDRESS = re.compile(r"(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9._-]+):(\d{1,5})")
-CONNECT_TIMEOUT_S = 10.0
-
-
-def check_scheduler_address(address: str) -> None:
-    """``InputError`` unless ``address`` reads ``tcp://HOST:PORT`` or ``tls://HOST:PORT``."""
-    m = _ADDRESS.fullmatch(address.strip())
-    if m is None or not 0 < int(m.group(3)) < 65536:
-        raise InputError(f"--scheduler {address!r}: expected an address like "
-                         f"tcp://HOST:8786 or tls://HOST:8786"[:200])
-
-
-def _security(opts: EngineOptions) -> Any:
-    """Dask TLS settings from the options, or None."""
-    if opts.tls_ca_file is None:
-        return None
-    from distributed.security import Security
-
-    return Security(tls_ca_file=opts.tls_ca_file, tls_client_cert=opts.tls_cert,
-                    tls_client_key=opts.tls_key, require_encryption=True)
-
-
-def check_reachable(address: str, timeout_s: float) -> None:
-    """Fail fast (one line) when nothing listens at the scheduler's host and port."""
-    m = _ADDRESS.fullmatch(address.strip())
-    assert m is not None
-    host, port = m.group(2).strip("[]"), int(m.group(3))
-    try:
-        socket.create_connection((host, port), timeout=timeout_s).close()
-    except OSError as exc:
-        raise InputError(f"--scheduler {address}: cannot connect ({exc.strerror or exc})"
-                         ) from None
+__all__ = ["CONNECT_TIMEOUT_S", "CampaignRun", "EngineOptions", "check_reachable", "run_campaign"]
 
 
 @dataclass
@@ -224,14 +110,50 @@ def _run_serial(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writ
     return 0
 
 
+class _Queue:
+    """The tasks still to submit, grouped by plan (``plan_key``) in grid order, and which
+    plan each worker made last: a free worker is given a draw of its own plan when one is
+    left (its plan cache then serves it), else the first plan no other worker holds, else
+    any. Without it, two workers taking a plan's draws in turn would each make every plan."""
+
+    def __init__(self, todo: list[tuple[str, dict[str, Any]]]) -> None:
+        self.plans: dict[str, deque[tuple[str, dict[str, Any]]]] = {}
+        for item in todo:
+            self.plans.setdefault(plan_key(item[1]), deque()).append(item)
+        self.owner: dict[str, str] = {}  # worker address -> plan key given last
+
+    def __bool__(self) -> bool:
+        return bool(self.plans)
+
+    def push_front(self, item: tuple[str, dict[str, Any]]) -> None:
+        """A task to run again (a retry): first of its plan."""
+        pk = plan_key(item[1])
+        self.plans[pk] = self.plans.pop(pk, deque())
+        self.plans[pk].appendleft(item)
+
+    def pop_for(self, worker: str, live: Iterable[str]) -> tuple[str, dict[str, Any]]:
+        pk = self.owner.get(worker)
+        if pk not in self.plans:
+            held = {self.owner.get(w) for w in live if w != worker}
+            pk = next((k for k in self.plans if k not in held), next(iter(self.plans)))
+        q = self.plans[pk]
+        item = q.popleft()
+        if not q:
+            del self.plans[pk]
+        self.owner[worker] = pk
+        return item
+
+
 def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer: _Writer,
               opts: EngineOptions, run_id: str, task_fn: Callable[..., dict[str, Any]],
               log: Callable[[str], None]) -> int:
     """Submit with at most one task per worker thread in flight (so an interrupt leaves
-    little running); rows are written here as futures finish. The backstop counts from when
-    the scheduler first shows a task processing on a worker, not from its submission: a task
-    waiting for a worker that is (re)starting is not running late. Returns the number of tasks
-    lost (cancelled by the cluster: no row; a rerun picks them up)."""
+    little running), each to a free worker, the draws of one plan to the worker that made it
+    (``_Queue``; loosely: a task whose worker died runs on another); rows are written here as
+    futures finish. The backstop counts from when the scheduler first shows a task processing
+    on a worker, not from its submission: a task waiting for a worker that is (re)starting is
+    not running late. Returns the number of tasks lost (cancelled by the cluster: no row; a
+    rerun picks them up)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -257,23 +179,29 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
     backstop = opts.backstop_s if opts.backstop_s is not None else (
         2.0 * opts.timeout_s + 60.0 if opts.timeout_s > 0 else math.inf)
     done_q: queue.Queue[Any] = queue.Queue()
-    # future -> (key, params, wall-clock submit time, monotonic start on a worker or None)
-    inflight: dict[Any, tuple[str, dict[str, Any], float, float | None]] = {}
-    pending = list(reversed(todo))
+    # future -> (key, params, wall-clock submit time, monotonic start on a worker or None,
+    # the worker it was given to)
+    inflight: dict[Any, tuple[str, dict[str, Any], float, float | None, str]] = {}
+    pending = _Queue(todo)
     lost = 0
     try:
         client.wait_for_workers(1, timeout=300)
         while pending or inflight:
-            cap = max(1, sum(client.nthreads().values()))
+            threads = client.nthreads()
+            busy = Counter(v[4] for v in inflight.values())
+            free = [w for w in sorted(threads) for _ in range(threads[w] - busy[w])]
+            cap = max(1, sum(threads.values()))
             while pending and len(inflight) < cap:
-                key, params = pending.pop()
+                worker = free.pop(0) if free else next(iter(sorted(threads)), "")
+                key, params = pending.pop_for(worker, threads)
                 # One Dask key per attempt: a retry under the first key would get the first
                 # attempt's result back.
                 attempt = writer.attempts[key]
                 fut = client.submit(task_fn, params, topts,
                                     key=f"rover-task-{key}-{run_id}-{attempt}", pure=False,
-                                    retries=0)
-                inflight[fut] = (key, params, time.time(), None)
+                                    retries=0, workers=[worker] if worker else None,
+                                    allow_other_workers=True)
+                inflight[fut] = (key, params, time.time(), None, worker)
                 fut.add_done_callback(done_q.put)
             try:
                 finished = [done_q.get(timeout=1.0)]
@@ -287,10 +215,10 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
             for fut in finished:
                 if fut not in inflight:
                     continue
-                key, params, t_wall, _ = inflight.pop(fut)
+                key, params, t_wall, _, _ = inflight.pop(fut)
                 if fut.status == "finished":
                     if not writer.add(fut.result()):
-                        pending.append((key, params))  # held back: retry it
+                        pending.push_front((key, params))  # held back: retry it
                 elif fut.status == "error":
                     # The task function never raises for a run's failure: this is a worker
                     # that died on every attempt (KilledWorker) or a transport failure. The
@@ -299,16 +227,16 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                     if not writer.add({"row": failure_row(
                             params, "error", type(exc).__name__,
                             str(exc).splitlines()[0] if str(exc) else "", t_wall)}):
-                        pending.append((key, params))
+                        pending.push_front((key, params))
                 else:
                     lost += 1
             now = time.monotonic()
             if math.isfinite(backstop) and any(v[3] is None for v in inflight.values()):
                 running = {k for ks in client.processing().values() for k in ks}
-                for fut, (key, params, t_wall, t_run) in list(inflight.items()):
+                for fut, (key, params, t_wall, t_run, w) in list(inflight.items()):
                     if t_run is None and fut.key in running:
-                        inflight[fut] = (key, params, t_wall, now)
-            for fut, (key, params, t_wall, t_run) in list(inflight.items()):
+                        inflight[fut] = (key, params, t_wall, now, w)
+            for fut, (key, params, t_wall, t_run, _) in list(inflight.items()):
                 if t_run is not None and now - t_run > backstop:
                     inflight.pop(fut)
                     # A thread stuck in compiled code cannot be stopped, and it keeps its
@@ -324,7 +252,7 @@ def _run_dask(todo: list[tuple[str, dict[str, Any]]], topts: TaskOptions, writer
                             params, "timeout", "TaskTimeout",
                             f"no answer from the worker within the {backstop:g} s backstop",
                             t_wall)}):
-                        pending.append((key, params))
+                        pending.push_front((key, params))
     finally:
         for fut in inflight:
             fut.cancel()
