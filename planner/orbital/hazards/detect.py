@@ -16,6 +16,7 @@ from planner.orbital.hazards.labelling import (
 )
 from planner.orbital.hazards.mser import candidate_parts
 from planner.orbital.hazards.params import HazardParams
+from planner.orbital.hazards.shape import trim_to_shadows
 from planner.orbital.hazards.steep import PartMeasures, measure_parts, steep_parts
 from planner.orbital.sun import (
     SunEstimate,
@@ -111,7 +112,8 @@ def detect_hazards(image: np.ndarray, mpp: float, params: HazardParams | None = 
     sun = SunEstimate(elev, az, el_src, az_src, n_feat, n_sh, given, bound)
     if p.steep_test and elev is not None:
         n0 = int((dark | bright).sum())
-        dark, bright, _ = steep_parts(m, dark, bright, mpp, p, elev,
-                                      elev if bound is None else bound)
+        dark, bright, table = steep_parts(m, dark, bright, mpp, p, elev,
+                                          elev if bound is None else bound)
+        dark, bright = trim_to_shadows(m, dark, bright, p, table["keep_bright"])
         counts["gentle_cells_dropped"] = n0 - int((dark | bright).sum())
     return grow_and_label(dark, bright, mpp, p, sigma, counts, sun)

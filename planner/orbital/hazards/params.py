@@ -91,6 +91,10 @@ class HazardParams:
     lone_bright_max_frac: float = 12.0
     lone_bright_margin_deg: float = 5.0
     lone_bright_quantile: float = 0.99
+    # A shadowed dark part is cut to its shadow and the cells within this many pixels of it
+    # (planner.orbital.hazards.shape): its level set spreads over dim walls and plain.
+    shadow_reach_px: float = 2.0
+    lit_reach_px: float = 4.0  # ...and a lit wall kept for it, to this many pixels of it
     pair_gap_px: int = 1  # a lit far wall may start this many cells after its shadow ends
     pair_area_ratio: float = 2.0  # a part joins a kept group up to this many times its area
     background_sigma_px: float = 12.0  # scale of the plain's level around features
@@ -193,6 +197,9 @@ class HazardParams:
              and 0.0 < self.sun_fresh_quantile <= 1.0,
              "sun_min_bowls, sun_min_bound_bowls, sun_min_shadow_width_px, sun_min_feature_px "
              "and sun_min_features must be >= 1 and sun_fresh_quantile in (0, 1]")
+        need(self.shadow_reach_px >= 0 and self.lit_reach_px >= 0,
+             f"shadow_reach_px and lit_reach_px must be >= 0, got {self.shadow_reach_px}, "
+             f"{self.lit_reach_px}")
         need(self.background_sigma_px > 0 and self.pair_area_ratio > 0
              and self.pair_gap_px >= 0,
              "background_sigma_px and pair_area_ratio must be > 0, pair_gap_px >= 0")
