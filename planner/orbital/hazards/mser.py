@@ -26,6 +26,7 @@ def _mser_mask(img8: np.ndarray, min_area: int, max_area: int, delta: int,
     mask = np.zeros(img8.shape, bool)
     if len(regions):
         pts = np.concatenate(regions, axis=0)  # (n, 2) x=col, y=row
+        del regions  # hundreds of thousands of small arrays: freed before the mask is used
         mask[pts[:, 1], pts[:, 0]] = True
     return mask
 
@@ -110,8 +111,11 @@ def candidate_parts(img8: np.ndarray, mpp: float, p: HazardParams
     max_area = max(min_area + 1, int(np.ceil(np.pi * (p.max_diameter_m / 2 / mpp) ** 2)))
     delta = p.mser_delta or int(np.clip(round(sigma), 2, 8))
     # The two polarity passes run in two threads (OpenCV releases the GIL): MSER is most of
-    # the time. Where this process may use one core only, one after the other (same result).
-    with ThreadPoolExecutor(max_workers=min(2, _usable_cores())) as pool:
+    # the time. Where this process may use one core only, or the image is over
+    # mser_concurrent_max_px (a pass holds about 70 bytes a pixel: two at once on the default
+    # scene would take a campaign worker over 600 MB), one after the other (same result).
+    both = img8.size <= p.mser_concurrent_max_px
+    with ThreadPoolExecutor(max_workers=min(2 if both else 1, _usable_cores())) as pool:
         f_bright = pool.submit(_mser_mask, img8, min_area, max_area, delta, p)
         f_dark = pool.submit(_mser_mask, 255 - img8, min_area, max_area, delta, p)
         bright, dark = f_bright.result(), f_dark.result()
@@ -141,10 +145,13 @@ def filter_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, sigma: 
         # than the part's surrounding ring by core_sigma noise deviations. MSER's outermost
         # region of a nest creeps into the plain around a shadow; the trimmed-off cells are
         # plain, and the margin below grows the hazard back by a size-proportional amount.
-        ring_mean = t["ring_mean"][parts]
-        cell = img8.astype(np.float64)
-        core = np.where(is_dark[parts], ring_mean - cell, cell - ring_mean) >= p.core_sigma * sigma
-        core &= parts > 0
+        # On the part cells only (a tenth of the image): no image-sized float64 temporaries.
+        pr, pc = np.nonzero(parts)
+        pl = parts[pr, pc]
+        diff = t["ring_mean"][pl] - img8[pr, pc].astype(np.float64)
+        core = np.zeros(img8.shape, bool)
+        core[pr, pc] = np.where(is_dark[pl], diff, -diff) >= p.core_sigma * sigma
+        del pr, pc, pl, diff
         dark &= core
         bright &= core
         parts, is_dark, t = _part_table(img8, dark, bright, mpp, p)

@@ -30,6 +30,9 @@ class HazardParams:
     # estimate underrates); use a smaller step for 8-bit images of very low contrast.
     mser_delta: int | None = 4
     mser_max_variation: float = 0.25
+    # The two MSER polarities run at once on images of up to this many pixels (OpenCV holds
+    # about 70 bytes a pixel during a pass), one after the other above it.
+    mser_concurrent_max_px: int = 4_194_304
     mser_min_diversity: float = 0.2
     # Gaussian pre-smoothing, pixels (0 = none). OpenCV's MSER takes only strict local
     # minima of its stability measure, so a blob whose edge jumps straight from its level to
@@ -151,6 +154,8 @@ class HazardParams:
         need(0 < self.min_diameter_m < self.max_diameter_m,
              f"hazard sizes must satisfy 0 < min_diameter_m < max_diameter_m, got "
              f"{self.min_diameter_m} m, {self.max_diameter_m} m")
+        need(self.mser_concurrent_max_px >= 0, f"mser_concurrent_max_px must be >= 0, got "
+             f"{self.mser_concurrent_max_px}")
         need((self.mser_delta is None or self.mser_delta >= 1) and self.min_area_px >= 1,
              f"mser_delta and min_area_px must be >= 1, got {self.mser_delta}, "
              f"{self.min_area_px}")
@@ -205,7 +210,8 @@ class HazardParams:
              "background_sigma_px and pair_area_ratio must be > 0, pair_gap_px >= 0")
 
 
-_INTEGERS = frozenset({"min_area_px", "mser_delta", "min_margin_px", "ring_px", "pair_gap_px",
+_INTEGERS = frozenset({"min_area_px", "mser_concurrent_max_px", "mser_delta", "min_margin_px",
+                       "ring_px", "pair_gap_px",
                        "min_shadow_px", "sun_min_feature_px", "sun_min_features",
                        "sun_min_shadow_width_px", "sun_min_bowls", "rim_reach_px",
                        "min_hazard_px", "sun_min_bound_bowls"})
