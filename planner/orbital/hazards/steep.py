@@ -77,23 +77,29 @@ def background(img: np.ndarray, free: np.ndarray, sigma_px: float) -> np.ndarray
     (normalised convolution), at ``sigma_px`` and, where that sees too few free cells (inside
     a large feature), at four times the scale."""
     w = free.astype(np.float32)
-    v = np.where(free, img, 0).astype(np.float32)
-    out = None
+    v = img.astype(np.float32) * w  # the image on the free cells, 0 elsewhere
+    out = weak = None
     rows, cols = img.shape
     for s in (sigma_px, 4.0 * sigma_px):
         # Blurred on a grid coarser by f (area-averaged, then bilinear back): the same
-        # smooth field at a fraction of the cost of a wide kernel.
+        # smooth field at a fraction of the cost of a wide kernel. Full-size arrays are
+        # reused in place (a 2560 px square holds 26 MB each).
         f = max(1, int(s // 3))
         small = (max(1, cols // f), max(1, rows // f))
         num, den = (cv2.resize(cv2.GaussianBlur(cv2.resize(a, small, interpolation=cv2.INTER_AREA),
                                                 (0, 0), s / f), (cols, rows),
                                interpolation=cv2.INTER_LINEAR) for a in (v, w))
-        est = num / np.maximum(den, 1e-6)
+        low = den < 0.05
+        np.maximum(den, 1e-6, out=den)
+        est = np.divide(num, den, out=num)
+        del den
         if out is None:
-            out, weak = est, den < 0.05
+            out, weak = est, low
         else:
-            out = np.where(weak, est, out)
-            weak &= den < 0.05
+            out[weak] = est[weak]
+            weak &= low
+        del est, low
+    del v, w
     if weak.any():  # no free cell anywhere near: the image's free mean
         out[weak] = float(img[free].mean()) if free.any() else float(img.mean())
     return out
@@ -191,7 +197,9 @@ def measure_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, p: Haz
         mat, size = sweep_frame(shadow.shape, az, away=True)
         warp = {"dsize": size, "flags": cv2.INTER_NEAREST, "borderMode": cv2.BORDER_CONSTANT,
                 "borderValue": 0}
-        s_lab = cv2.warpAffine(slab.astype(np.float32), mat, **warp).astype(np.int64)
+        # Labels through a float32 warp (exact below 2**24), back as int32: the sweep frame
+        # can hold twice the image's cells.
+        s_lab = cv2.warpAffine(slab.astype(np.float32), mat, **warp).astype(np.int32)
         s_br = cv2.warpAffine(bright.astype(np.uint8), mat, **warp)
         run, lit = _shadow_profiles(s_lab, s_br, ns, p.pair_gap_px)
     return PartMeasures(
