@@ -15,7 +15,9 @@ bowl inside its lit wall and halo) is compared with the plain's level around it 
 (3) A part is kept when it is at least the minimum size, not terrain-sized or sprawling, and
 differs from its ring by ``min_contrast_z`` standard errors and ``min_contrast_sigma``
 deviations of the image noise. (4) The sun (given, or estimated: ``planner.orbital.sun``) and
-the *steep-wall test* (below) keep only steep features. (5) Dark parts grow by ``margin_frac``
+the *steep-wall test* (below) keep only steep features, each cut to its shape: a shadowed
+part to its shadow and ``shadow_reach_px`` around it, a lit wall kept for its shadow to
+``lit_reach_px`` of it (``shape.py``). (5) Dark parts grow by ``margin_frac``
 of their radius (a shadow is only part of its crater). (6) Hazards are the 8-connected
 components of the result, so a crater's shadow and lit wall are one hazard and the region list
 agrees with the occupancy grid ``W``.
