@@ -30,6 +30,9 @@ class HazardParams:
     # estimate underrates); use a smaller step for 8-bit images of very low contrast.
     mser_delta: int | None = 4
     mser_max_variation: float = 0.25
+    # The two MSER polarities run at once on images of up to this many pixels (OpenCV holds
+    # about 70 bytes a pixel during a pass), one after the other above it.
+    mser_concurrent_max_px: int = 4_194_304
     mser_min_diversity: float = 0.2
     # Gaussian pre-smoothing, pixels (0 = none). OpenCV's MSER takes only strict local
     # minima of its stability measure, so a blob whose edge jumps straight from its level to
@@ -91,6 +94,10 @@ class HazardParams:
     lone_bright_max_frac: float = 12.0
     lone_bright_margin_deg: float = 5.0
     lone_bright_quantile: float = 0.99
+    # A shadowed dark part is cut to its shadow and the cells within this many pixels of it
+    # (planner.orbital.hazards.shape): its level set spreads over dim walls and plain.
+    shadow_reach_px: float = 2.0
+    lit_reach_px: float = 4.0  # ...and a lit wall kept for it, to this many pixels of it
     pair_gap_px: int = 1  # a lit far wall may start this many cells after its shadow ends
     pair_area_ratio: float = 2.0  # a part joins a kept group up to this many times its area
     background_sigma_px: float = 12.0  # scale of the plain's level around features
@@ -147,6 +154,8 @@ class HazardParams:
         need(0 < self.min_diameter_m < self.max_diameter_m,
              f"hazard sizes must satisfy 0 < min_diameter_m < max_diameter_m, got "
              f"{self.min_diameter_m} m, {self.max_diameter_m} m")
+        need(self.mser_concurrent_max_px >= 0, f"mser_concurrent_max_px must be >= 0, got "
+             f"{self.mser_concurrent_max_px}")
         need((self.mser_delta is None or self.mser_delta >= 1) and self.min_area_px >= 1,
              f"mser_delta and min_area_px must be >= 1, got {self.mser_delta}, "
              f"{self.min_area_px}")
@@ -193,12 +202,16 @@ class HazardParams:
              and 0.0 < self.sun_fresh_quantile <= 1.0,
              "sun_min_bowls, sun_min_bound_bowls, sun_min_shadow_width_px, sun_min_feature_px "
              "and sun_min_features must be >= 1 and sun_fresh_quantile in (0, 1]")
+        need(self.shadow_reach_px >= 0 and self.lit_reach_px >= 0,
+             f"shadow_reach_px and lit_reach_px must be >= 0, got {self.shadow_reach_px}, "
+             f"{self.lit_reach_px}")
         need(self.background_sigma_px > 0 and self.pair_area_ratio > 0
              and self.pair_gap_px >= 0,
              "background_sigma_px and pair_area_ratio must be > 0, pair_gap_px >= 0")
 
 
-_INTEGERS = frozenset({"min_area_px", "mser_delta", "min_margin_px", "ring_px", "pair_gap_px",
+_INTEGERS = frozenset({"min_area_px", "mser_concurrent_max_px", "mser_delta", "min_margin_px",
+                       "ring_px", "pair_gap_px",
                        "min_shadow_px", "sun_min_feature_px", "sun_min_features",
                        "sun_min_shadow_width_px", "sun_min_bowls", "rim_reach_px",
                        "min_hazard_px", "sun_min_bound_bowls"})
