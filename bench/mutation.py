@@ -17,7 +17,13 @@ failing (or timed-out) run kills the mutant.
     python bench/mutation.py --only sa.py    # modules whose path contains this
     python bench/mutation.py --list          # the mutants, without running them
 
-Prints each survivor (file:line, the change) and, as its last line,
+An equivalent mutant (one no behaviour can tell from the original) is marked on its line with
+``# no mutate: <proof>`` (every mutant of the line) or ``# no mutate(<change>): <proof>`` (one
+change, spelt as the runner prints it, e.g. ``8 -> 9``); the proof is required. Marked mutants
+are not run and not counted; the runner prints how many there are, so the score never rises
+silently.
+
+Prints each survivor (file:line, the change), the marked mutants and, as its last line,
 ``mutation score: K of N killed (P %)``.
 """
 
@@ -27,6 +33,7 @@ import argparse
 import ast
 import copy
 import os
+import re
 import shutil
 import signal
 import sys
@@ -42,10 +49,12 @@ REPO = Path(__file__).resolve().parents[1]
 # ones that exercise it and are quick, so one mutant costs seconds, not the suite)
 OPT = "tests/test_optimize.py"
 MUT = "tests/test_mutants.py"
+MOP = "tests/test_mutants_optimize.py"
 TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
     "sim/report.py": (("mission_passed", "verdict_reason"),
                       ("tests/test_sim_report.py", "tests/test_verdicts.py")),
-    "sim/stop_rules.py": (None, ("tests/test_stop_rules.py", "tests/test_verdicts.py")),
+    "sim/stop_rules.py": (None, ("tests/test_stop_rules.py", "tests/test_verdicts.py",
+                                 "tests/test_mutants_stop_rules.py")),
     "planner/objective.py": (None, (
         f"{OPT}::test_objectives", f"{MUT}::test_an_objective_without_a_margin_targets_the_"
         "requirement_itself", f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
@@ -55,13 +64,24 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
         f"{MUT}::test_the_annealers_steps_are_drawn_in_metres",
         f"{MUT}::test_the_annealers_proposals_shrink_with_the_temperature_and_never_stay_put",
         f"{MUT}::test_the_annealers_default_seed_is_zero",
-        f"{MUT}::test_the_annealer_on_no_starts_evaluates_nothing")),
+        f"{MUT}::test_the_annealer_on_no_starts_evaluates_nothing",
+        f"{MOP}::test_equal_plans_the_annealer_keeps_the_first_it_visited",
+        f"{MOP}::test_the_annealers_proposals_are_centred_on_the_current_start",
+        f"{MOP}::test_the_annealer_spends_at_most_51_evaluations_looking_for_a_reachable_start",
+        f"{MOP}::test_the_annealer_on_a_single_start_returns_it")),
     "planner/optimize/field.py": (None, (
         f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
         f"{MUT}::test_field_optimum_on_cost_layers_equals_brute_force",
         f"{MUT}::test_field_optimum_at_half_a_metre_a_pixel_equals_brute_force",
+        f"{MOP}::test_the_bounds_walk_measures_the_path_the_field_extracts",
+        f"{MOP}::test_the_field_scores_exactly_the_starts_its_bound_cannot_rule_out",
+        f"{MOP}::test_the_field_names_the_rim_goal_its_path_reaches",
+        f"{MOP}::test_equal_plans_the_field_keeps_the_first_by_bound_then_by_the_callers_order",
         f"{OPT}::test_field_le_exhaustive_le_sa")),
-    "planner/optimize/exhaustive.py": (None, (f"{OPT}::test_field_le_exhaustive_le_sa",)),
+    "planner/optimize/exhaustive.py": (None, (
+        f"{OPT}::test_field_le_exhaustive_le_sa",
+        f"{MOP}::test_equal_plans_exhaustive_search_keeps_the_first_start",
+        f"{MOP}::test_exhaustive_search_shows_progress_unless_told_not")),
     "planner/cspace.py": (None, (
         "tests/test_cspace.py", "tests/test_cspace_bounds.py",
         f"{MUT}::test_the_plans_rover_cspace_is_the_footprint_plus_margin",
@@ -199,16 +219,45 @@ def _replace(tree: ast.AST, old: ast.AST, new: ast.AST) -> None:
                         return
 
 
-def mutants_of(path: str) -> list[tuple[Mutant, str]]:
-    """Every mutant of one module, with its mutated source."""
+PRAGMA = re.compile(r"#\s*no mutate(?:\((?P<change>[^)]*)\))?(?P<why>:.*)?$")
+
+
+def _pragmas(path: str, src: str) -> dict[int, tuple[str | None, str]]:
+    """Line -> (the change it marks, None: every change; the proof) of each ``# no mutate``."""
+    out: dict[int, tuple[str | None, str]] = {}
+    for k, text in enumerate(src.splitlines(), start=1):
+        m = PRAGMA.search(text)
+        if m is None:
+            continue
+        why = (m["why"] or ":")[1:].strip()
+        if not why:
+            raise SystemExit(f"{path}:{k}: '# no mutate' needs its proof after a colon")
+        out[k] = (m["change"].strip() if m["change"] else None, why)
+    return out
+
+
+def mutants_of(path: str) -> tuple[list[tuple[Mutant, str]], list[tuple[Mutant, str]]]:
+    """Every mutant of one module: those to run, with the mutated source, and those marked
+    equivalent by a ``# no mutate`` comment, with its proof."""
     functions, _ = TARGETS[path]
     src = (REPO / path).read_text()
     tree = ast.parse(src)
-    out = []
+    marks = _pragmas(path, src)
+    run, marked = [], []
+    used: set[int] = set()
     for i, (node, change) in enumerate(_points(tree, functions)):
         line = (node[0] if isinstance(node, tuple) else node).lineno
-        out.append((Mutant(path, i, line, change), ast.unparse(_apply(node, tree))))
-    return out
+        m = Mutant(path, i, line, change)
+        mark = marks.get(line)
+        if mark is not None and mark[0] in (None, change):
+            marked.append((m, mark[1]))
+            used.add(line)
+        else:
+            run.append((m, ast.unparse(_apply(node, tree))))
+    stale = sorted(set(marks) - used)
+    if stale:  # a mark that names no mutant would hide the next one written on its line
+        raise SystemExit(f"{path}: '# no mutate' on line(s) {stale} matches no mutant")
+    return run, marked
 
 
 def _copy_checkout(dst: Path) -> None:
@@ -289,12 +338,17 @@ def main(argv: list[str] | None = None) -> int:
     if not paths:
         print(f"--only {args.only!r}: no module among {', '.join(TARGETS)}", file=sys.stderr)
         return 2
-    work = {p: mutants_of(p) for p in paths}
+    work, marked = {}, []
+    for p in paths:
+        work[p], skip = mutants_of(p)
+        marked += skip
     if args.list:
         for p in paths:
             for m, _ in work[p]:
                 print(f"{m.path}:{m.line}: {m.change}")
-        print(f"{sum(len(v) for v in work.values())} mutants")
+        for m, why in marked:
+            print(f"{m.path}:{m.line}: {m.change}  [no mutate: {why}]")
+        print(f"{sum(len(v) for v in work.values())} mutants, {len(marked)} marked equivalent")
         return 0
     killed = total = 0
     survivors: list[Mutant] = []
@@ -329,6 +383,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"survivors: {len(survivors)}")
     for m in survivors:
         print(f"  {m.path}:{m.line}: {m.change}")
+    lines = {(m.path, m.line) for m, _ in marked}
+    print(f"marked equivalent (# no mutate; not run, not counted): {len(marked)} mutants on "
+          f"{len(lines)} lines")
+    for m, why in marked:
+        print(f"  {m.path}:{m.line}: {m.change}: {why}")
     pct = 100.0 * killed / total if total else 0.0
     print(f"mutation score: {killed} of {total} killed ({pct:.1f} %)")
     return 0

@@ -67,8 +67,10 @@ def rover_cspace(occupancy: np.ndarray, mpp: float, width_m: float = 1.0,
     occ = np.asarray(occupancy, dtype=bool)
     if footprint == "square":
         half_m = (mpp + width_m) / 2.0 + margin_m
-        # Chebyshev distance between pixel centres is an integer number of cells.
-        return _distance_px(occ, cv2.DIST_C) * mpp < half_m - 1e-9
+        # Chebyshev distances are whole cells. The test runs in float32 (the transform's type),
+        # where contact (d * mpp = half_m) rounds alike on both sides and stays free; a 1e-9 m
+        # slack here was below float32 resolution (no cell changed over 119,310 footprints).
+        return _distance_px(occ, cv2.DIST_C) * mpp < half_m
     if footprint == "disc":
         radius_m = width_m / np.sqrt(2.0) + margin_m + mpp / 2.0
         return clearance_m(occ, mpp) < radius_m

@@ -26,7 +26,8 @@ def exhaustive(problem: PairProblem, progress: bool = True) -> OptimizerResult:
     return OptimizerResult("exhaustive", best, problem.size)
 
 
-def optimize(space: SolutionSpace, config: MissionConfig, seed: int = 0,
+def optimize(space: SolutionSpace, config: MissionConfig,
+             seed: int = 0,  # no mutate: never read (exhaustive search is deterministic)
              progress: bool = False) -> OptimizerResult:
     """The registry's entry: every start with its KNN goal (deterministic: ``seed`` unused)."""
     return exhaustive(space.problem(), progress=progress)

@@ -38,7 +38,7 @@ def _energy_vec(obj: Objective, length: np.ndarray) -> np.ndarray:
     return np.array([obj.energy(float(x)) for x in length])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True)  # no mutate: the on-disk compile cache changes load time, not results
 def _path_lengths(next_hop, starts, cols):  # pragma: no cover - compiled
     """Grid length (cells) of the field's path from each flat start to its source: a walk
     along ``next_hop`` (-1 at a source). On a map with cost layers the field's distance is a
@@ -47,13 +47,15 @@ def _path_lengths(next_hop, starts, cols):  # pragma: no cover - compiled
     for i in range(starts.size):
         v = starts[i]
         total = 0.0
-        n = 0
-        while next_hop[v] >= 0 and n < next_hop.size:
+        # A path has fewer hops than the grid has cells: the bound only stops a corrupt
+        # (cyclic) array from hanging the walk, as in planner.search's parent walks.
+        for _ in range(next_hop.size):
             u = next_hop[v]
+            if u < 0:
+                break
             d = abs(u - v)
             total += 1.0 if d == 1 or d == cols else math.sqrt(2.0)
             v = u
-            n += 1
         out[i] = total
     return out
 
@@ -71,7 +73,7 @@ def field_optimum(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, starts_
     # The field's value is the path's *cost*; with cost layers its grid length (the polyline's
     # upper bound) is shorter: walk the paths of the reachable starts for it.
     hi_len = grid_d.copy()
-    if simplify_cost is not None and reach.any():
+    if simplify_cost is not None:
         flat = (s[reach, 0] * fld.shape[1] + s[reach, 1]).astype(np.int64)
         hi_len[reach] = _path_lengths(fld.next_hop.ravel(), flat, np.int64(fld.shape[1])) * mpp
     eucl = np.full(len(s), np.inf)
@@ -101,8 +103,10 @@ def field_optimum(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, starts_
     return OptimizerResult("field", best, evaluated), fld
 
 
-def optimize(space: SolutionSpace, config: MissionConfig, seed: int = 0,
-             progress: bool = False) -> OptimizerResult:
+def optimize(space: SolutionSpace, config: MissionConfig,
+             seed: int = 0,  # no mutate: never read (the field optimiser is deterministic)
+             progress: bool = False,  # no mutate: never read (one pass, nothing to show)
+             ) -> OptimizerResult:
     """The registry's entry: the exact optimum over each start and its path-nearest rim goal
     (deterministic: ``seed`` and ``progress`` are unused)."""
     result, _ = field_optimum(space.costmap, space.obstacle, space.mpp, space.starts_rc,

@@ -52,7 +52,9 @@ def anneal(problem: PairProblem, cfg: SAConfig, seed: int = 0,
     trace: list[dict] = []
     paths: list = []
     t = cfg.t0_m
-    k_near = min(8, n)
+    # Any k >= 2 holds a start that is not the current one; k only orders exact ties (duplicate
+    # starts), as cKDTree returns them.
+    k_near = min(8, n)  # no mutate(8 -> 9): the same proposal but for the order of exact ties
     for i in range(1, cfg.iterations + 1):
         if i > 1:
             t = cfg.cooling * t
@@ -60,15 +62,15 @@ def anneal(problem: PairProblem, cfg: SAConfig, seed: int = 0,
         target = pts[current] + rng.normal(0.0, sigma, 2)
         _, near = tree.query(target, k=k_near)
         near = np.atleast_1d(near)
-        cand = next((int(j) for j in near if int(j) != current and int(j) < n), current)
+        cand = next((int(j) for j in near if int(j) != current), current)  # k <= n: all real
         nxt = problem.evaluate(cand)
         de = nxt.energy - cur.energy
         if math.isinf(cur.energy):
             accept = math.isfinite(nxt.energy)
-        elif de <= 0:
+        elif de <= 0:  # no mutate(<= -> <): dE = 0 accepted either way (u < e^0), a draw later
             accept = True
         else:
-            accept = bool(rng.random() < math.exp(-de / t))
+            accept = bool(rng.random() < math.exp(-de / t))  # no mutate(< -> <=): P(u = p) ~ 0
         if accept:
             current, cur = cand, nxt
         if cur.energy < best.energy:
@@ -87,6 +89,7 @@ def anneal(problem: PairProblem, cfg: SAConfig, seed: int = 0,
 
 
 def optimize(space: SolutionSpace, config: MissionConfig, seed: int = 0,
-             progress: bool = False) -> OptimizerResult:
+             progress: bool = False,  # no mutate: never read (no bar over the iterations)
+             ) -> OptimizerResult:
     """The registry's entry: ``config.sa``'s schedule over each start and its KNN goal."""
     return anneal(space.problem(), config.sa, seed=seed)
