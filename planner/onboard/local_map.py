@@ -185,11 +185,11 @@ class LocalMap:
         _plane_fit(self.z_lo, self.sensed, k, r0, r1, c0, c1, self.cell_m, self._sat,
                    self.slope_rad, self.rough_m, self._plane)
         if _hazards(self.z_lo, self.z_hi, self.sensed, self._plane, r0, r1, c0, c1, step_max,
-                    False, self.step_m, self.obstacle):
+                    False, self.cell_m, self.step_m, self.obstacle):
             _plane_fit(self.z_lo, self.sensed & ~self.obstacle, k, r0, r1, c0, c1,
                        self.cell_m, self._sat, self.slope_rad, self.rough_m, self._plane)
         _hazards(self.z_lo, self.z_hi, self.sensed, self._plane, r0, r1, c0, c1, step_max,
-                 True, self.step_m, self.obstacle)
+                 True, self.cell_m, self.step_m, self.obstacle)
         _steep_and_known(self.slope_rad, self.sensed, self.traversed, self.obstacle,
                          self._max_slope_rad, r0, r1, c0, c1, self.too_steep, self.known)
         win = (slice(r0, r1), slice(c0, c1))

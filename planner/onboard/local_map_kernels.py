@@ -139,11 +139,18 @@ def _plane_fit(z_lo: np.ndarray, use: np.ndarray, k: int, r0: int, r1: int, c0: 
 
 @numba.njit(cache=True)
 def _hazards(z_lo: np.ndarray, z_hi: np.ndarray, sensed: np.ndarray, plane: np.ndarray,
-             r0: int, r1: int, c0: int, c1: int, step_max: float, both: bool,
+             r0: int, r1: int, c0: int, c1: int, step_max: float, both: bool, cell: float,
              step: np.ndarray, obstacle: np.ndarray) -> int:
     """How far each sensed cell's points stand above (and with ``both``, fall below) its
-    plane (``step``, m; 0 where no plane); the cells beyond ``step_max`` are the obstacles of
-    the box (set afresh). Returns how many."""
+    plane, or above the lowest of its sensed 8-neighbours once the plane's gradient is taken
+    out, the larger (``step``, m; 0 where no plane); the cells beyond ``step_max`` are the
+    obstacles of the box (set afresh). Returns how many.
+
+    The neighbours' part is for a rock in a hollow: the plane over the footprint window
+    bridges the hollow and stands above its floor, so it hides part of the rock's height (a
+    0.19 m rock in a 0.15 m deep hollow stood 0.11 m above it and was driven into); the
+    ground right beside the rock shows its height."""
+    n = z_lo.shape[0]
     count = 0
     for r in range(r0, r1):
         for c in range(c0, c1):
@@ -155,6 +162,20 @@ def _hazards(z_lo: np.ndarray, z_hi: np.ndarray, sensed: np.ndarray, plane: np.n
             s = z_hi[r, c] - p
             if both:
                 s = max(s, p - z_lo[r, c])
+            gx, gy = plane[r, c, 1] * cell, plane[r, c, 2] * cell  # rise per cell
+            # A cell's points spread over its width: on a plane its highest point and a
+            # neighbour's lowest are up to this much further apart than the centres' rise.
+            spread = abs(gx) + abs(gy)
+            for dr in range(-1, 2):
+                for dc in range(-1, 2):
+                    rr, cc = r + dr, c + dc
+                    if (dr == 0 and dc == 0) or rr < 0 or rr >= n or cc < 0 or cc >= n:
+                        continue
+                    if not sensed[rr, cc]:
+                        continue
+                    # The plane's rise from the neighbour to this cell (x = col, y = -row).
+                    rise = -gx * dc + gy * dr
+                    s = max(s, z_hi[r, c] - z_lo[rr, cc] - rise - spread)
             step[r, c] = s
             obstacle[r, c] = s > step_max
             if s > step_max:
