@@ -97,6 +97,8 @@ BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds bl
 RETRACE_STEPS = 1200  # track kept for a back-off: the last minute of control steps
 RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
 REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
+# What the footprint check on the route ahead stops at that vetoes the global cell there.
+VETO_STATUS = ("obstacle", "too_steep", "tilt")
 
 R = TypeVar("R", covariant=True)
 
@@ -181,7 +183,9 @@ class Mission:
         # cell) and makes those out to its half-diagonal plus the plan's margin dearer; the
         # local planner checks the real footprint.
         self.footprint = Footprint(geo["half_length_m"], geo["half_width_m"],
-                                   cfg.footprint_margin_m)
+                                   cfg.footprint_margin_m,
+                                   wheel_xy_m=(geo["wheel_x_m"], geo["wheel_y_m"]),
+                                   wheel_radius_m=geo["wheel_radius_m"])
         self.inflate_m = geo["half_width_m"] + cfg.footprint_margin_m + 0.5 * cfg.local_map.cell_m
         lz = route[0]
         self.perception = Perception(
@@ -447,10 +451,10 @@ class Mission:
             return False
         lp.at(x, y)
         i, status = lp.check_poses(poses)
-        bad = [poses[i, :2]] if i >= 0 and status in ("obstacle", "too_steep") else []
+        bad = [poses[i, :2]] if i >= 0 and status in VETO_STATUS else []
         for cx, cy, h_in, h_out in fol.corners_ahead(lp.config.fan_m):
             turn = (h_out - h_in + math.pi) % (2.0 * math.pi) - math.pi
-            if lp.check_turn(cx, cy, h_in, turn)[1] in ("obstacle", "too_steep"):
+            if lp.check_turn(cx, cy, h_in, turn)[1] in VETO_STATUS:
                 bad.append(np.array([cx, cy]))  # no room to turn there
         return bool(bad) and len(self.perception.veto(np.array(bad))) > 0
 

@@ -30,6 +30,7 @@ from sim.report import (
 from sim.stop_rules import Verdict
 
 REPLAN_LOG_POINTS = 16  # obstacle points of the scan kept in a replan record
+SUSTAINED_TILT_S = 0.2  # a tilt held this long is the body's, not a wheel's jolt
 _NO_CELLS = np.zeros((0, 2), np.int64)
 _NO_XY = np.zeros((0, 2))
 _NO_POINTS = np.zeros((0, 3))
@@ -70,6 +71,36 @@ def navigation_section(m: Any) -> dict[str, Any]:
                           "recentred": lm.shifts}}
 
 
+def sustained_tilt(t_s: np.ndarray, tilt_rad: np.ndarray,
+                   hold_s: float = SUSTAINED_TILT_S) -> dict[str, Any]:
+    """The largest tilt (deg) held for at least ``hold_s`` (the most that every sample of a
+    ``hold_s`` spell exceeds), when and where it began (index into the step log)."""
+    t, tilt = np.asarray(t_s, dtype=np.float64), np.degrees(np.asarray(tilt_rad))
+    if len(t) < 2:
+        return {"hold_s": hold_s, "max_deg": None, "t_s": None, "index": None}
+    # Samples spanning hold_s (each holds until the next one), at the log's own rate.
+    k = max(math.ceil(hold_s / float(np.median(np.diff(t))) - 1e-9), 1)
+    if len(t) < k:
+        return {"hold_s": hold_s, "max_deg": None, "t_s": None, "index": None}
+    lows = np.lib.stride_tricks.sliding_window_view(tilt, k).min(axis=1)
+    i = int(np.argmax(lows))
+    return {"hold_s": hold_s, "max_deg": round(float(lows[i]), DECIMALS),
+            "t_s": round(float(t[i]), DECIMALS), "index": i}
+
+
+def _tilt(m: Any, collisions: list, footprint_m: float) -> dict[str, Any]:
+    """``report.tilt`` (``sim.report.tilt_section``) and the sustained maximum."""
+    out = tilt_section(m.steps, collisions, m.inputs.rated_slope_deg, m.cfg.tilt_margin_deg,
+                       m.terrain, footprint_m)
+    sus = sustained_tilt(m.steps.t_s, m.steps.tilt_rad)
+    i = sus.pop("index")
+    if i is not None:
+        sus["xy_m"] = [round(float(m.steps.x_m[i]), DECIMALS),
+                       round(float(m.steps.y_m[i]), DECIMALS)]
+    out["sustained"] = sus
+    return out
+
+
 def mission_result(m: Any, verdict: Verdict, wall_s: float) -> MissionResult:
     """The report and records of ``m`` (a ``sim.episode.Mission`` whose episode ended with
     ``verdict`` after ``wall_s`` seconds)."""
@@ -106,8 +137,7 @@ def mission_result(m: Any, verdict: Verdict, wall_s: float) -> MissionResult:
             m.time_limit_s),
         contacts=led.visibility_section(),
         navigation=navigation_section(m),
-        tilt=tilt_section(m.steps, led.collisions, m.inputs.rated_slope_deg, cfg.tilt_margin_deg,
-                          m.terrain, 2.0 * g["half_length_m"]),
+        tilt=_tilt(m, led.collisions, 2.0 * g["half_length_m"]),
     )
     return MissionResult(report, m.steps, m.rays, m.routes, m.rocks, m.rock_hidden,
                          m.rock_placed, m.rock_on_route, m.terrain)

@@ -41,8 +41,9 @@ _CEIL_EPS = 1e-9
 
 
 def rover_geometry() -> dict[str, float]:
-    """Clearance, wheel radius and half-diagonal (m) of the rover model, read from
-    models/rover.xml (before the world exists: rock filtering needs the clearance)."""
+    """Clearance, wheel radius, half sizes, half-diagonal and wheel centres (m) of the rover
+    model, read from models/rover.xml (before the world exists: rock filtering needs the
+    clearance)."""
     m = mujoco.MjModel.from_xml_path(str(model_path("rover.xml")))
     rv = Rover(m, mujoco.MjData(m))
     wheel = m.geom("wheel_fl")
@@ -51,7 +52,8 @@ def rover_geometry() -> dict[str, float]:
     half_wid = max(rv.track_m / 2 + float(wheel.size[1]), float(box.size[1]))
     return {"clearance_m": rv.clearance_m, "wheel_radius_m": rv.wheel_radius_m,
             "half_length_m": half_len, "half_width_m": half_wid,
-            "half_diagonal_m": math.hypot(half_len, half_wid)}
+            "half_diagonal_m": math.hypot(half_len, half_wid),
+            "wheel_x_m": rv.wheelbase_m / 2, "wheel_y_m": rv.track_m / 2}
 
 
 def reach_m(sensor_range_m: float, half_diagonal_m: float) -> float:

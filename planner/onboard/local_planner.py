@@ -42,11 +42,14 @@ from planner.onboard.footprint import (
     OBSTACLE,
     STATUS,
     Footprint,
+    arc_max_tilt,
     arc_pose,
     first_blocked,
+    ground_heights,
     pose_status,
     sweep_arcs,
     sweep_turn,
+    wheel_tilt,
 )
 from planner.onboard.local_map import LocalMap
 
@@ -77,6 +80,13 @@ class LocalPlannerConfig:
     reverse_m: float = 1.0
     w_reverse: float = 1.0
     backoff_m: float = 0.8
+    # A pose whose body tilt predicted over the wheel contacts exceeds tilt_max_deg is not
+    # clear: the rated slope (20 deg) less what the map's heights and the drive's bounce add
+    # (a wheel dropping into a hollow at speed overshoots the static tilt). Where the
+    # predicted tilt on the next check_m exceeds slow_tilt_deg, drive at rough_speed_scale.
+    tilt_max_deg: float = 18.0
+    slow_tilt_deg: float = 10.0
+    rough_speed_scale: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.check_m > 0 and self.fan_m >= self.check_m and 0 < self.ds_m <= 0.5
@@ -84,7 +94,9 @@ class LocalPlannerConfig:
                 and 0 < self.turn_step_deg <= 30 and 0 < self.arc_speed_scale <= 1
                 and min(self.w_short, self.w_turn, self.w_terrain, self.w_switch,
                         self.w_reverse) >= 0
-                and self.reverse_m > 0 and self.backoff_m > 0):
+                and self.reverse_m > 0 and self.backoff_m > 0
+                and 0 < self.slow_tilt_deg <= self.tilt_max_deg < 90
+                and 0 < self.rough_speed_scale <= 1):
             raise InputError(f"local planner: out of range values in {self}")
 
 
@@ -137,8 +149,13 @@ class LocalPlanner:
         self._steep = self._steep_src = local_map.too_steep
         self._steep_key: tuple[int, float | None] = (-1, None)
         self._escape_rad: float | None = None
+        self._wheels = np.ascontiguousarray(footprint.wheel_samples())
+        self.tilt_max_rad = math.radians(cfg.tilt_max_deg)
+        self._tilt = self.tilt_max_rad  # the limit now (raised to get off a tilted pose)
+        self._ground = np.zeros((local_map.n, local_map.n, 4))
+        self._ground_key: tuple = ()
         self.counts = {"follow": 0, "arc": 0, "reverse": 0, "turn": 0, "blocked": 0,
-                       "squeezed": 0}
+                       "squeezed": 0, "slowed": 0}
 
     def _maps(self) -> tuple:
         m = self.map
@@ -146,7 +163,30 @@ class LocalPlanner:
             self._steep_src = m.too_steep
             self._steep = m.too_steep & ~m.traversed
         cx, cy = m.frame.center_xy_m
-        return m.known, m.blocking, self._steep, cx, cy, m.cell_m
+        return m.known, m.blocking, self._steep, cx, cy, m.cell_m, self._wheels, \
+            self._ground_now(), self._tilt
+
+    def _ground_now(self) -> np.ndarray:
+        """The wheel-contact heights of the map (``footprint.ground_heights``), rebuilt when
+        the map changed."""
+        m = self.map
+        if self._ground_key != (m.version, m.frame.center_xy_m):
+            self._ground_key = (m.version, m.frame.center_xy_m)
+            self._ground = ground_heights(m.z_lo, m.z_hi, m.sensed, m._plane, m.cell_m,
+                                          self._ground)
+        return self._ground
+
+    def predicted_tilt(self, x: float, y: float, yaw: float) -> float:
+        """The body tilt (rad) the map predicts for this pose (``footprint.wheel_tilt``)."""
+        cx, cy = self.map.frame.center_xy_m
+        return float(wheel_tilt(x, y, yaw, self._wheels, self._ground_now(), cx, cy,
+                                self.map.cell_m))
+
+    def _tilt_from(self, x: float, y: float, yaw: float) -> None:
+        """Standing where the map predicts a tilt over the limit (it found itself there), a
+        motion may go on ground predicted no more tilted than that, to get off it."""
+        t0 = self.predicted_tilt(x, y, yaw)
+        self._tilt = max(self.tilt_max_rad, t0 + ESCAPE_TOL_RAD)
 
     def at(self, x: float, y: float) -> None:
         """The rover is at ``(x, y)``: where it already stands on too-steep ground (a steep
@@ -176,8 +216,8 @@ class LocalPlanner:
         with the margin: check with the smaller ``SQUEEZE_MARGIN_M`` until it is clear again.
         True if squeezed."""
         self.samples = self._normal
-        known, obst, steep, cx, cy, cell = self._maps()
-        st = pose_status(x, y, yaw, self._normal, known, obst, steep, cx, cy, cell)
+        known, obst, steep, cx, cy, cell, wh, zh, tl = self._maps()
+        st = pose_status(x, y, yaw, self._normal, known, obst, steep, cx, cy, cell, wh, zh, tl)
         self.squeezed = int(st) == OBSTACLE
         if self.squeezed:
             self.samples = self._tight
@@ -188,27 +228,28 @@ class LocalPlanner:
                   length_m: float) -> tuple[float, str]:
         """How far (m) the footprint stays clear driving ``length_m`` (negative: backwards)
         on an arc of curvature ``kappa``, and the status where it stops."""
-        known, obst, steep, cx, cy, cell = self._maps()
+        known, obst, steep, cx, cy, cell, wh, zh, tl = self._maps()
         self._k1[0] = kappa
         sweep_arcs(x, y, yaw, self._k1, length_m, self.config.ds_m, self.samples, known, obst,
                    steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell, self._c1,
-                   self._s1, self._one)
+                   self._s1, self._one, wh, zh, tl)
         return float(self._c1[0]), STATUS[int(self._s1[0])]
 
     def check_turn(self, x: float, y: float, yaw: float, dyaw: float) -> tuple[float, str]:
         """How far (rad) a turn in place by ``dyaw`` stays clear, and the status there."""
-        known, obst, steep, cx, cy, cell = self._maps()
+        known, obst, steep, cx, cy, cell, wh, zh, tl = self._maps()
         a, st = sweep_turn(x, y, yaw, dyaw, self._turn_step, self.samples, known, obst, steep,
-                           cx, cy, cell)
+                           cx, cy, cell, wh, zh, tl)
         return float(a), STATUS[int(st)]
 
     def check_poses(self, poses: np.ndarray) -> tuple[int, str]:
         """The first of the poses ``(P, 3)`` (x, y, yaw; e.g. along the global route) whose
         footprint (with its margin) is not clear and its status; ``(-1, "clear")`` when all
         are."""
-        known, obst, steep, cx, cy, cell = self._maps()
+        known, obst, steep, cx, cy, cell, wh, zh, _ = self._maps()
+        # The route ahead is judged by the rover's limit, not one raised to get off a pose.
         i, st = first_blocked(np.ascontiguousarray(poses, dtype=np.float64), self._normal,
-                              known, obst, steep, cx, cy, cell)
+                              known, obst, steep, cx, cy, cell, wh, zh, self.tilt_max_rad)
         return int(i), STATUS[int(st)]
 
     def pose_clear(self, x: float, y: float, yaw: float) -> bool:
@@ -221,9 +262,33 @@ class LocalPlanner:
         """The motion to drive from pose ``(x, y, yaw)`` given the follower's command (see the
         module doc). ``heading_err_rad``: the turn the follower is making in place (signed);
         ``cost_to_go``: ``(A, 2)`` site points -> ``(A,)`` metres to the goal."""
-        cfg = self.config
         self.at(x, y)
+        self._tilt_from(x, y, yaw)
         self.squeeze(x, y, yaw)
+        return self._slowed(x, y, yaw, self._filter(x, y, yaw, v_m_s, omega_rad_s, turning,
+                                                    heading_err_rad, v_max_m_s,
+                                                    omega_max_rad_s, cost_to_go))
+
+    def _slowed(self, x: float, y: float, yaw: float, m: Motion) -> Motion:
+        """A drive where the tilt predicted on its next ``check_m`` exceeds ``slow_tilt_deg``
+        at ``rough_speed_scale`` (a turn in place is not slowed)."""
+        cfg = self.config
+        if m.v_m_s == 0.0:
+            return m
+        cx, cy = self.map.frame.center_xy_m
+        ell = math.copysign(min(cfg.check_m, max(m.clear_m, cfg.ds_m)), m.v_m_s)
+        t = arc_max_tilt(x, y, yaw, m.kappa, ell, cfg.ds_m, self._wheels, self._ground_now(),
+                         cx, cy, self.map.cell_m)
+        if t <= math.radians(cfg.slow_tilt_deg):
+            return m
+        self.counts["slowed"] += 1
+        k = cfg.rough_speed_scale
+        return Motion(m.v_m_s * k, m.omega_rad_s * k, m.mode, m.kappa, m.clear_m, m.status)
+
+    def _filter(self, x: float, y: float, yaw: float, v_m_s: float, omega_rad_s: float,
+                turning: bool, heading_err_rad: float, v_max_m_s: float, omega_max_rad_s: float,
+                cost_to_go: Callable[[np.ndarray], np.ndarray]) -> Motion:
+        cfg = self.config
         if turning:
             a, st = self.check_turn(x, y, yaw, heading_err_rad)
             if st == "clear" and self._escapes(x, y, yaw + heading_err_rad):
@@ -246,16 +311,16 @@ class LocalPlanner:
              omega_max: float, cost_to_go: Callable[[np.ndarray], np.ndarray],
              heading_err: float, why: str) -> Motion:
         cfg = self.config
-        known, obst, steep, cx, cy, cell = self._maps()
+        known, obst, steep, cx, cy, cell, wh, zh, tl = self._maps()
         sweep_arcs(x, y, yaw, self._kappas, cfg.fan_m, cfg.ds_m, self.samples, known, obst,
                    steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell, self._clear,
-                   self._status, self._cost)
+                   self._status, self._cost, wh, zh, tl)
         fwd = self._candidates(x, y, yaw, self._clear, cfg.fan_m)
         # Backwards too (a three-point turn where the route is behind and there is no room to
         # turn in place), dearer by w_reverse a metre.
         sweep_arcs(x, y, yaw, self._kappas, -cfg.reverse_m, cfg.ds_m, self.samples, known,
                    obst, steep, self.map.slope_rad, self.map.rough_m, cx, cy, cell,
-                   self._rclear, self._rstatus, self._rcost)
+                   self._rclear, self._rstatus, self._rcost, wh, zh, tl)
         rev = self._candidates(x, y, yaw, self._rclear, cfg.reverse_m, sign=-1.0)
         best: tuple[float, float, float, float, str] | None = None  # score, kappa, ell, sgn, st
         for ok, clear, status, cost, full, sgn in (
@@ -308,9 +373,9 @@ class LocalPlanner:
         of the tight spot, not further into it); otherwise any end will do."""
         if not self.squeezed:
             return True
-        known, obst, steep, cx, cy, cell = self._maps()
+        known, obst, steep, cx, cy, cell, wh, zh, tl = self._maps()
         return int(first_blocked(np.array([[x, y, yaw]]), self._normal, known, obst, steep,
-                                 cx, cy, cell)[0]) < 0
+                                 cx, cy, cell, wh, zh, tl)[0]) < 0
 
     def _count(self, m: Motion) -> Motion:
         self.counts[m.mode] += 1
@@ -322,6 +387,7 @@ class LocalPlanner:
         is not clear for ``length_m``, the nearest one of the fan that is; ``(curvature,
         clear m)``, the latter 0 when none is clear at all."""
         self.at(x, y)
+        self._tilt_from(x, y, yaw)
         self.squeeze(x, y, yaw)
         best = (kappa, 0.0)
         for k in sorted(np.r_[kappa, self._kappas + kappa], key=lambda v: abs(v - kappa)):
@@ -337,6 +403,7 @@ class LocalPlanner:
         """How far (m, up to ``length_m``, default ``backoff_m``) the rover can back up on an
         arc of curvature ``kappa`` with its footprint clear (squeezed, if it must be)."""
         self.at(x, y)
+        self._tilt_from(x, y, yaw)
         self.squeeze(x, y, yaw)
         return self.check_arc(x, y, yaw, kappa, -(length_m or self.config.backoff_m))[0]
 
