@@ -97,6 +97,10 @@ BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds bl
 RETRACE_STEPS = 1200  # track kept for a back-off: the last minute of control steps
 RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
 REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
+# On the rim short of the traverse requirement, the rover drives on to a goal site at least
+# the shortfall plus this far (m), at most DRIVE_ON_MAX times.
+DRIVE_ON_MARGIN_M = 3.0
+DRIVE_ON_MAX = 3
 # What the footprint check on the route ahead stops at that vetoes the global cell there.
 VETO_STATUS = ("obstacle", "too_steep", "tilt")
 
@@ -258,6 +262,7 @@ class Mission:
         self._planned_m = float(self.inputs.planned_length_m)
         self._goal = self.route0[-1]
         self.odometer_m = 0.0
+        self.drive_ons = 0  # goals driven on to from the rim, short of the requirement
         self.max_tilt_rad = 0.0
         self.n_ctrl = self.n_scan = 0
         self._next_report = PROGRESS_EVERY
@@ -301,11 +306,15 @@ class Mission:
         xy = (x, y)
         per = self.perception
         # Any rim goal site counts; the site lookup is an O(1) mask test unless one is near.
-        sites = per.goals.near(xy, cfg.goal_tolerance_m)
+        short_m = float(self.inputs.requirement_m) - self.odometer_m
+        # Driving on to make the requirement up, only the goal it drives on to counts until
+        # the odometer has it.
+        sites = (per.goals.near(xy, cfg.goal_tolerance_m)
+                 if not self.drive_ons or short_m <= 0 else None)
         if sites is not None or dgoal <= cfg.goal_tolerance_m:
             v = stop_rules.goal_reached(xy, t, self._goal, cfg.goal_tolerance_m, self.route0[-1],
                                         sites, per.goal_retargets, per.goal_moves)
-            if v is not None:
+            if v is not None and not (short_m > 0 and self._drive_on(t, x, y, short_m)):
                 return v
         v = stop_rules.tipped_over(tilt, self._tip_rad, xy, t)
         if v is not None:
@@ -457,6 +466,30 @@ class Mission:
             if lp.check_turn(cx, cy, h_in, turn)[1] in VETO_STATUS:
                 bad.append(np.array([cx, cy]))  # no room to turn there
         return bool(bad) and len(self.perception.veto(np.array(bad))) > 0
+
+    def _drive_on(self, t: float, x: float, y: float, short_m: float) -> bool:
+        """At a rim goal site ``short_m`` short of the traverse requirement (replans shortened
+        the route): drive on along the rim to a goal site at least that far (plus
+        ``DRIVE_ON_MARGIN_M``) in a straight line, the nearest by path cost. False when none
+        is reachable or it has done so ``DRIVE_ON_MAX`` times (the goal stands)."""
+        per = self.perception
+        if self.drive_ons >= DRIVE_ON_MAX or per.drive_on((x, y), short_m + DRIVE_ON_MARGIN_M) \
+                is None:
+            return False
+        self.drive_ons += 1
+        res = per.replan((x, y))
+        self.replans.append(replan_record(t, x, y, "drive_on", res,
+                                          self._follower.length_m - self._follower.progress_m))
+        if not res.ok:
+            return False
+        gx, gy = per.goal_xy_m
+        self._message(f"  at the rim {short_m:.1f} m short of the requirement: driving on to "
+                      f"the rim goal site at ({gx:.1f}, {gy:.1f}) m")
+        self._goal = per.goal_point_m
+        self._follower.set_path(res.polyline_xy_m, x, y)
+        per.set_route(res.polyline_xy_m)
+        self.routes.append(Route(t, res.polyline_xy_m, self._follower.length_m, "drive_on"))
+        return True
 
     def _start_recovery(self, t: float, x: float, y: float, why: str) -> bool:
         """Begin a back-off along the recent track and a re-scan; False when none is left."""

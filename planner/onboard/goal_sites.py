@@ -80,3 +80,19 @@ class GoalSites:
         if k < 0 or not np.isfinite(f.dist_m[start_rc]):
             return None
         return int(self.sites_rc[k, 0]), int(self.sites_rc[k, 1])
+
+    def nearest_beyond(self, costmap: np.ndarray, mpp: float, start_rc: tuple[int, int],
+                       min_dist_m: float) -> tuple[int, int] | None:
+        """The site cheapest to reach from ``start_rc`` among those at least ``min_dist_m``
+        from it in a straight line (so any route there is at least that long); None if none
+        is reachable. The rover on the rim short of its traverse requirement drives on to it."""
+        x0, y0 = self.frame.rc_to_xy(np.array([start_rc]))[0]
+        far = np.hypot(self.xy_m[:, 0] - x0, self.xy_m[:, 1] - y0) >= min_dist_m
+        if not far.any():
+            return None
+        f = distance_field(costmap, mpp, np.array([start_rc]))
+        d = np.where(far, f.dist_m[self.sites_rc[:, 0], self.sites_rc[:, 1]], np.inf)
+        k = int(np.argmin(d))
+        if not np.isfinite(d[k]):
+            return None
+        return int(self.sites_rc[k, 0]), int(self.sites_rc[k, 1])

@@ -204,3 +204,18 @@ class Perception:
         if self.planner.set_goal(new):
             self.goal_retargets += 1
         return new
+
+    def drive_on(self, xy_m: tuple[float, float], min_dist_m: float) -> tuple[int, int] | None:
+        """On the rim short of the traverse requirement by ``min_dist_m``: make the goal site
+        cheapest to reach among those at least that far in a straight line (the route there
+        makes the requirement up) the goal, and return its cell; None when none is reachable
+        (the goal is left as it was)."""
+        start, _ = self.planner.start_cell(np.asarray(xy_m, dtype=np.float64))
+        if self.map.blocked[start]:
+            return None
+        new = self.goals.nearest_beyond(self.map.costmap(), self.mpp, start, min_dist_m)
+        if new is None:
+            return None
+        if self.planner.set_goal(new):
+            self.goal_retargets += 1
+        return new
