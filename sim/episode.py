@@ -335,6 +335,10 @@ class Mission:
         else:
             v = stop_rules.stuck(moved, t - at, cfg.stuck_move_m, cfg.stuck_s, xy, t)
             if v is not None:
+                if cfg.sensing and self.recovery.attempts_left > 0:
+                    # What it could not get past is on the route ahead: veto its next metres
+                    # (as when boxed in), so the replan after the back-off goes another way.
+                    per.veto(self._follower.poses_ahead(BLOCKED_VETO_M, 0.5 * per.mpp)[:, :2])
                 if cfg.sensing and self._start_recovery(t, x, y, "no progress"):
                     return None
                 return self._after_recoveries(v)
@@ -452,14 +456,15 @@ class Mission:
 
     def _route_blocked(self, x: float, y: float) -> bool:
         """The route ahead checked with the footprint on the local map (once per scan): the
-        poses along it, and the turn in place at each sharp corner. Where an obstacle or too
-        steep ground stops it, the global cell there is vetoed. True if a cell was."""
+        poses along it (or beside them: ``LocalPlanner.check_corridor``), and the turn in
+        place at each sharp corner. Where an obstacle, too steep ground or too much tilt stops
+        it, the global cell there is vetoed. True if a cell was."""
         lp, fol = self.perception.motion, self._follower
         poses = fol.poses_ahead(lp.config.fan_m, lp.config.ds_m)
         if not len(poses):
             return False
         lp.at(x, y)
-        i, status = lp.check_poses(poses)
+        i, status = lp.check_corridor(poses)
         bad = [poses[i, :2]] if i >= 0 and status in VETO_STATUS else []
         for cx, cy, h_in, h_out in fol.corners_ahead(lp.config.fan_m):
             turn = (h_out - h_in + math.pi) % (2.0 * math.pi) - math.pi

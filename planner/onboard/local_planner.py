@@ -54,6 +54,8 @@ from planner.onboard.footprint import (
 from planner.onboard.local_map import LocalMap
 
 SQUEEZE_MARGIN_M = 0.08
+# The sideways shifts of a route pose tried before the route is called blocked there (m).
+CORRIDOR_M = (0.2, -0.2, 0.4, -0.4)
 REVERSE_SPEED = 0.5  # backwards at this fraction of the arcs' speed (the rear pair looks back)
 # Standing on too-steep ground, ground up to this much steeper than it was under the rover
 # when it found itself there is let through (the local plane's own scatter, ~1 deg).
@@ -251,6 +253,26 @@ class LocalPlanner:
         i, st = first_blocked(np.ascontiguousarray(poses, dtype=np.float64), self._normal,
                               known, obst, steep, cx, cy, cell, wh, zh, self.tilt_max_rad)
         return int(i), STATUS[int(st)]
+
+    def check_corridor(self, poses: np.ndarray, offsets_m: tuple[float, ...] = CORRIDOR_M
+                       ) -> tuple[int, str]:
+        """``check_poses`` on a corridor rather than a line: a pose of the route (a polyline
+        of the global grid's cells, which need not run down the middle of a gap) counts as
+        blocked only when the footprint is not clear at it nor at any of it shifted sideways
+        by ``offsets_m``: where one is, the arcs of the fan can get through. The first pose
+        blocked so and its status; ``(-1, "clear")`` when none is."""
+        p = np.ascontiguousarray(poses, dtype=np.float64).reshape(-1, 3)
+        if not len(p):
+            return -1, "clear"
+        i, st = self.check_poses(p)
+        while i >= 0:
+            x, y, h = p[i]
+            side = np.array([[x - o * math.sin(h), y + o * math.cos(h), h] for o in offsets_m])
+            if all(self.check_poses(side[k:k + 1])[0] == 0 for k in range(len(side))):
+                return int(i), st  # every shift is blocked too
+            j, st = self.check_poses(p[i + 1:])
+            i = -1 if j < 0 else i + 1 + j
+        return -1, "clear"
 
     def pose_clear(self, x: float, y: float, yaw: float) -> bool:
         """True when the footprint at this pose is clear (a zero turn checks the pose)."""
