@@ -9,12 +9,7 @@ corridor, less the LZ's, plus the hidden rocks put on the route), build the rove
 state (``planner.onboard.perception``) and the world(s) (rock tiles), and set the rover at the
 LZ facing the first segment, settled.
 
-The loop (``run_episode``): ``initialize_episode``; then, until a verdict, ``should_terminate``
-(the stop rules on the state just observed), ``before_step`` (sensing, planning and the
-command), ``control_every`` physics steps of 5 ms (20 Hz control), ``after_step`` (observe:
-read the state, move to the next tile's world if needed, log the step). Then the ``report``
-hook builds the report (``sim.report``), also after Ctrl-C or a ``StopRequested`` (verdict
-``interrupted``).
+The loop (``run_episode``, ``sim.episode_loop``) calls the hooks until a verdict.
 
 Hooks in detail:
 - sensing: a hazcam scan (``sim.sensors``) each ``scan_every_m`` of travel or
@@ -27,9 +22,7 @@ Hooks in detail:
 - motion: the pure-pursuit follower (``planner.onboard.follower``) proposes, the local
   planner (``planner.onboard.local_planner``) checks it with the rover's footprint on the
   local map and substitutes an arc of its fan or a turn when it is not clear;
-- recovery (``planner.onboard.recovery``): no clear motion, no route, or no progress for
-  ``stuck_s`` starts a back-off and re-scan (a bounded number of times) before it is a
-  verdict;
+- recovery, replanning, retargeting and driving on along the rim: ``sim.episode_nav``;
 - stop rules (``sim.stop_rules``, checked at the control rate, contacts included): collision,
   goal reached (any rim goal site within ``goal_tolerance_m``), tipped over (``tip_deg``),
   stuck (no ``stuck_move_m`` of progress in ``stuck_s`` with no recovery left; or no route
@@ -44,7 +37,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import Protocol, TypeVar
 
 import numpy as np
 
@@ -54,16 +46,15 @@ from planner.onboard.footprint import Footprint
 from planner.onboard.perception import Perception
 from planner.onboard.recovery import Recovery
 from sim import stop_rules
+from sim.episode_loop import EpisodeTask, _wrap, run_episode
+from sim.episode_nav import BLOCKED_VETO_M, MissionNavigation
 from sim.episode_report import (
     _NO_CELLS,
     _NO_POINTS,
-    _NO_XY,
     MissionResult,
     mission_result,
-    replan_record,
 )
 from sim.hidden_rocks import place_hidden_rocks
-from sim.interrupts import StopRequested
 from sim.mission_inputs import (
     SCENE_TERRAIN,
     MissionInputs,
@@ -81,7 +72,7 @@ from sim.mission_setup import (
 from sim.report import RayLog, Replan, RockLedger, Route, StepLog
 from sim.sim_config import SimConfig
 from sim.stop_rules import Verdict
-from sim.world import RockTiles, World
+from sim.world import RockTiles
 
 __all__ = ["SCENE_TERRAIN", "EpisodeTask", "Mission", "MissionInputs", "MissionResult",
            "SimConfig", "Verdict", "inputs_from_plan",
@@ -93,73 +84,8 @@ __all__ = ["SCENE_TERRAIN", "EpisodeTask", "Mission", "MissionInputs", "MissionR
 STEPLOG_SLACK = 1.5
 STEPLOG_EXTRA_ROWS = 64
 PROGRESS_EVERY = 0.1  # a progress message at each tenth of the planned length
-BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds blocked
-RETRACE_STEPS = 1200  # track kept for a back-off: the last minute of control steps
-RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
-REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
-# On the rim short of the traverse requirement, the rover drives on to a goal site at least
-# the shortfall plus this far (m), at most DRIVE_ON_MAX times.
-DRIVE_ON_MARGIN_M = 3.0
-DRIVE_ON_MAX = 3
-# What the footprint check on the route ahead stops at that vetoes the global cell there.
-VETO_STATUS = ("obstacle", "too_steep", "tilt")
 
-R = TypeVar("R", covariant=True)
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-class EpisodeTask(Protocol[R]):
-    """What ``run_episode`` drives. ``world``: the world stepped now (a task may swap it in
-    ``after_step``); ``physics_steps_per_control``: physics steps between control steps."""
-
-    world: World
-    physics_steps_per_control: int
-
-    def initialize_episode(self) -> None:
-        """Reset the episode's records; anything before the first control step."""
-
-    def should_terminate(self) -> Verdict | None:
-        """The stop rules on the state last observed."""
-
-    def before_step(self) -> Verdict | None:
-        """Sense, plan and command the actuators; a verdict ends the episode before the
-        physics steps (e.g. no route left)."""
-
-    def after_step(self) -> None:
-        """Observe the state the physics steps produced."""
-
-    def report(self, verdict: Verdict, wall_s: float) -> R:
-        """Build the result of the episode (also after an interruption)."""
-
-
-def run_episode(task: EpisodeTask[R]) -> R:
-    """Run ``task`` to a verdict and return its report (see the module doc). Ctrl-C and
-    ``StopRequested`` end the episode with the verdict ``interrupted``; the report is still
-    built."""
-    t0 = time.perf_counter()
-    try:
-        task.initialize_episode()
-        n = task.physics_steps_per_control
-        while True:
-            verdict = task.should_terminate()
-            if verdict is not None:
-                break
-            verdict = task.before_step()
-            if verdict is not None:
-                break
-            task.world.step(n)
-            task.after_step()
-    except (KeyboardInterrupt, StopRequested) as exc:
-        who = exc.reason if isinstance(exc, StopRequested) else "Ctrl-C"
-        p = task.world.rover.pose
-        verdict = stop_rules.interrupted(who, (p.x, p.y), task.world.time_s)
-    return task.report(verdict, time.perf_counter() - t0)
-
-
-class Mission:
+class Mission(MissionNavigation):
     """One simulated traverse: the setup (``__init__``) and the episode's hooks;
     ``run()`` drives it (``run_episode``) and returns a ``MissionResult``."""
 
@@ -453,133 +379,6 @@ class Mission:
             led.hit(t, gr[scan.geom_id[scan.is_rock]])
             led.viewed(scan.origin_m, scan.cam_rot)
         return scan.points_m[above]
-
-    def _route_blocked(self, x: float, y: float) -> bool:
-        """The route ahead checked with the footprint on the local map (once per scan): the
-        poses along it (or beside them: ``LocalPlanner.check_corridor``), and the turn in
-        place at each sharp corner. Where an obstacle, too steep ground or too much tilt stops
-        it, the global cell there is vetoed. True if a cell was."""
-        lp, fol = self.perception.motion, self._follower
-        poses = fol.poses_ahead(lp.config.fan_m, lp.config.ds_m)
-        if not len(poses):
-            return False
-        lp.at(x, y)
-        i, status = lp.check_corridor(poses)
-        bad = [poses[i, :2]] if i >= 0 and status in VETO_STATUS else []
-        for cx, cy, h_in, h_out in fol.corners_ahead(lp.config.fan_m):
-            turn = (h_out - h_in + math.pi) % (2.0 * math.pi) - math.pi
-            if lp.check_turn(cx, cy, h_in, turn)[1] in VETO_STATUS:
-                bad.append(np.array([cx, cy]))  # no room to turn there
-        return bool(bad) and len(self.perception.veto(np.array(bad))) > 0
-
-    def _drive_on(self, t: float, x: float, y: float, short_m: float) -> bool:
-        """At a rim goal site ``short_m`` short of the traverse requirement (replans shortened
-        the route): drive on along the rim to a goal site at least that far (plus
-        ``DRIVE_ON_MARGIN_M``) in a straight line, the nearest by path cost. False when none
-        is reachable or it has done so ``DRIVE_ON_MAX`` times (the goal stands)."""
-        per = self.perception
-        if self.drive_ons >= DRIVE_ON_MAX or per.drive_on((x, y), short_m + DRIVE_ON_MARGIN_M) \
-                is None:
-            return False
-        self.drive_ons += 1
-        res = per.replan((x, y))
-        self.replans.append(replan_record(t, x, y, "drive_on", res,
-                                          self._follower.length_m - self._follower.progress_m))
-        if not res.ok:
-            return False
-        gx, gy = per.goal_xy_m
-        self._message(f"  at the rim {short_m:.1f} m short of the requirement: driving on to "
-                      f"the rim goal site at ({gx:.1f}, {gy:.1f}) m")
-        self._goal = per.goal_point_m
-        self._follower.set_path(res.polyline_xy_m, x, y)
-        per.set_route(res.polyline_xy_m)
-        self.routes.append(Route(t, res.polyline_xy_m, self._follower.length_m, "drive_on"))
-        return True
-
-    def _start_recovery(self, t: float, x: float, y: float, why: str) -> bool:
-        """Begin a back-off along the recent track and a re-scan; False when none is left."""
-        n = len(self.steps)
-        k = max(n - RETRACE_STEPS, 0)
-        if not self.recovery.start(t, x, y, why, np.stack([self.steps.x_m[k:n],
-                                                           self.steps.y_m[k:n]], axis=1)):
-            return False
-        self._message(f"  recovery {len(self.recovery.records)} of "
-                      f"{self.recovery.config.max_attempts} at ({x:.1f}, {y:.1f}) m: {why}")
-        self._scan_at = (x, y, self._now[3], self.n_ctrl)
-        return True
-
-    def _after_recoveries(self, verdict: Verdict) -> Verdict:
-        n = len(self.recovery.records)
-        if not n:
-            return verdict
-        return Verdict(verdict.name, f"{verdict.reason} (after {n} back-off recoveries)",
-                       verdict.where_xy_m, verdict.t_s, verdict.site_xy_m)
-
-    def _recover(self, t: float, x: float, y: float, yaw: float) -> Verdict | None:
-        """One control step of a recovery: back up along the track while the footprint is
-        clear behind (scanning with the rear pair as it goes), then scan with both pairs and
-        replan (the vetoes stay: the way that stopped it is not planned again)."""
-        rec, per = self.recovery, self.perception
-        if rec.phase == "backoff":
-            v, w = rec.step(t, x, y, yaw, math.inf)
-            if rec.phase == "backoff":
-                # The way back, or the nearest reverse arc clear behind.
-                kappa, clear = per.motion.reverse_arc(x, y, yaw, w / v, RETRACE_CHECK_M)
-                v, _ = rec.step(t, x, y, yaw, clear)
-                w = v * kappa
-            if rec.phase == "backoff":
-                sx, sy, _, _ = self._scan_at
-                if math.hypot(x - sx, y - sy) >= self._scan_m:
-                    self._scan_at = (x, y, yaw, self.n_ctrl)
-                    per.stand(x, y, yaw)
-                    self._scan(t, x, y, "rear")
-                self._cmd = (v, w, self._cmd[2])
-                self._rover.drive(v, w)
-                return None
-        self._rover.hold()
-        self._cmd = (0.0, 0.0, self._cmd[2])
-        per.stand(x, y, yaw)
-        for cam in ("front", "rear"):
-            self._scan(t, x, y, cam)
-        self._scan_at = (x, y, yaw, self.n_ctrl)
-        rec.finish()
-        self._anchor = (x, y, t)
-        return self._replan(t, x, y, "recovery", _NO_CELLS, _NO_POINTS)
-
-    def _replan(self, t: float, x: float, y: float, why: str, conflict: np.ndarray,
-                pts: np.ndarray) -> Verdict | None:
-        """Replan from (x, y); retarget when the goal is cut off; follow the new route. With
-        no route: a recovery while any is left, else a verdict."""
-        per, fol = self.perception, self._follower
-        old_rem = fol.length_m - fol.progress_m
-        res = per.replan((x, y))
-        cells = conflict[:REPLAN_LOG_CELLS]
-        self.replans.append(replan_record(
-            t, x, y, why, res, old_rem, cells,
-            per.grid.rc_to_xy(cells) if len(cells) else _NO_XY, pts))
-        if not res.ok and per.retarget((x, y)) is not None:
-            # The goal is cut off: aim at the nearest rim goal site still reachable on the
-            # rover's map.
-            res = per.replan((x, y))
-            self.replans.append(replan_record(t, x, y, "goal_retarget", res, old_rem))
-            gx, gy = per.goal_xy_m
-            self._message(f"  goal cut off: retargeted to the rim goal site at ({gx:.1f}, "
-                          f"{gy:.1f}) m, {math.dist(per.goal_xy_m, self.route0[-1]):.1f} m "
-                          f"from the planned goal")
-        if not res.ok and per.clear_vetoes():
-            # Last resort before a recovery: the vetoes may have shut the only way.
-            res = per.replan((x, y))
-            self.replans.append(replan_record(t, x, y, "vetoes_lifted", res, old_rem))
-        verdict = stop_rules.no_route(res.ok, len(per.goal_sites_rc), (x, y), t)
-        if verdict is not None:
-            if self._start_recovery(t, x, y, "no route"):
-                return None
-            return self._after_recoveries(verdict)
-        self._goal = per.goal_point_m
-        fol.set_path(res.polyline_xy_m, x, y)
-        per.set_route(res.polyline_xy_m)
-        self.routes.append(Route(t, res.polyline_xy_m, fol.length_m, "replan"))
-        return None
 
     def _progress(self, t: float, dgoal: float) -> None:
         odo = self.odometer_m
