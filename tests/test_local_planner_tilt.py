@@ -3,7 +3,8 @@ plane's slope at any heading; over a bump under one wheel it is what a rigid fou
 chassis rests at (checked against a brute force over the four wheel triples); a pose on
 ground the local map finds neither steep nor a step, but whose wheels would tilt the body
 over the limit (a 0.09 m ridge under the front wheels on a 14 deg slope) is not clear, and the
-drive towards it slows where the predicted tilt passes ``slow_tilt_deg``."""
+drive towards it slows where the predicted tilt passes ``slow_tilt_deg``. The route ahead
+is checked as a corridor: a gap off the line of the route is no block."""
 
 from __future__ import annotations
 
@@ -104,3 +105,23 @@ def test_it_slows_where_the_predicted_tilt_passes_the_slow_limit():
                         lambda p: -p[:, 0])
         assert mot.mode == "follow"
         assert mot.v_m_s == pytest.approx(0.4 * (0.5 if slowed else 1.0))
+
+
+def test_the_route_ahead_is_checked_as_a_corridor():
+    """A 1.8 m gap between two rocks (the footprint and its margin need 1.26 m) and a route
+    on the grid's cell centres 0.35 m off its middle: the line is blocked, the corridor is
+    not; with the gap closed the corridor is blocked too, at the rocks."""
+    def rocks(gap_m):
+        half = gap_m / 2 + 0.3
+        return lambda x, y: np.where((np.hypot(x - 2.0, y - half) < 0.3)
+                                     | (np.hypot(x - 2.0, y + half) < 0.3), 0.3, 0.0)
+
+    poses = np.array([[x, 0.35, 0.0] for x in np.arange(0.1, 4.0, 0.1)])
+    open_ = LocalPlanner(_map(rocks(1.8)), FP)
+    i, st = open_.check_poses(poses)
+    assert i >= 0 and st == "obstacle"
+    assert open_.check_corridor(poses) == (-1, "clear")
+    shut = LocalPlanner(_map(rocks(0.9)), FP)
+    j, st2 = shut.check_corridor(poses)
+    # the first pose whose footprint and margin (0.65 m ahead) reach the rocks (0.3 m radius)
+    assert j >= 0 and st2 == "obstacle" and abs(poses[j, 0] - 2.0) <= 0.65 + 0.3 + 0.2
