@@ -27,8 +27,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim.arena import Arena, Rocks
-from sim.cli.plan import add_plan_arguments, make_plan
+from sim.cli.plan import add_plan_arguments, run_spec
 from sim.episode import Mission, MissionInputs, SimConfig, inputs_from_plan
+from sim.studies.run_once import run_once
 from sim.world import World
 
 
@@ -81,10 +82,12 @@ def main() -> int:
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     t = time.perf_counter()
-    plan, _, _ = make_plan(args)
+    spec, _ = run_spec(args, with_sim=False)
+    res = run_once(spec)
+    plan = res.plan
     print(f"plan (scene + planner): {time.perf_counter() - t:.2f} s; "
           f"route {plan.length_m:.1f} m")
-    inputs = inputs_from_plan(plan, plan.scene)
+    inputs = inputs_from_plan(plan, res.scene)
 
     full, tm, rep = traverse(inputs, args.hidden_rocks, args.sim_seed)
     describe("default traverse", rep, tm)
