@@ -100,22 +100,27 @@ def _solve_weighted(p: np.ndarray, w: np.ndarray, mpp: float, cross_weight: floa
     def precond(r: np.ndarray) -> np.ndarray:
         return _idct2(_dct2(r) / eig)
 
+    def dot(a: np.ndarray, b: np.ndarray) -> float:
+        # numpy's pairwise sum, not BLAS: a threaded BLAS splits the sum by its thread count
+        # (a Dask worker has one), and the stop test then ends on another iteration.
+        return float(np.sum(a * b))
+
     b = _dt_transpose(w_half * 0.5 * (p[:, 1:] + p[:, :-1]), mpp)
     z = precond(b)
     r = b - apply(z)
     y = precond(r)
     d = y.copy()
-    ry = float(np.vdot(r, y))
-    b_norm = float(np.linalg.norm(b)) or 1.0
+    ry = dot(r, y)
+    b_norm = math.sqrt(dot(b, b)) or 1.0
     for _ in range(max_iter):
-        if float(np.linalg.norm(r)) <= rtol * b_norm:
+        if math.sqrt(dot(r, r)) <= rtol * b_norm:
             break
         ad = apply(d)
-        alpha = ry / float(np.vdot(d, ad))
+        alpha = ry / dot(d, ad)
         z += alpha * d
         r -= alpha * ad
         y = precond(r)
-        ry_new = float(np.vdot(r, y))
+        ry_new = dot(r, y)
         d = y + (ry_new / ry) * d
         ry = ry_new
     return z
