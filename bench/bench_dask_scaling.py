@@ -22,7 +22,6 @@ with N workers against 1 (load distorts it far less than wall rates).
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import pickle
 import shutil
@@ -35,8 +34,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from campaign_common import add_grid_arguments, cpu_ceiling, grid_from_args
+
 from sim.studies.campaign import (
-    CampaignGrid,
     EngineOptions,
     TaskOptions,
     expand_grid,
@@ -96,43 +96,14 @@ class HandCluster:
             f.close()
 
 
-def _burn(n: int) -> float:
-    t = time.perf_counter()
-    x = 0
-    for i in range(n):
-        x += i
-    return time.perf_counter() - t
-
-
-def cpu_ceiling(workers: int, n: int = 10_000_000) -> float:
-    """Throughput ratio of a CPU-bound loop in ``workers`` processes against 1."""
-    one = _burn(n)
-    with multiprocessing.get_context("spawn").Pool(workers) as pool:
-        t = time.perf_counter()
-        pool.map(_burn, [n] * workers)
-        many = time.perf_counter() - t
-    return workers * one / many
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tasks", type=int, default=8)
+    add_grid_arguments(ap)
     ap.add_argument("--workers", default="1,2", help="worker counts, comma-separated")
-    ap.add_argument("--extent-m", type=float, default=512.0)
-    ap.add_argument("--requirement-m", type=float, default=100.0)
-    ap.add_argument("--band", default="70,180")
-    ap.add_argument("--hidden-rocks", type=int, default=1)
     args = ap.parse_args()
     counts = [int(v) for v in args.workers.split(",")]
-    inner, outer = (float(v) for v in args.band.split(","))
-    mission = {"requirement_m": args.requirement_m,
-               "band": {"inner_m": inner, "outer_m": outer, "candidates": 2000}}
-    grid = CampaignGrid(scene_seeds=tuple(range(1, args.tasks + 1)), extent_m=args.extent_m,
-                        hidden_rocks=(args.hidden_rocks,), mission=mission)
-    tasks = expand_grid(grid)
-    warm = expand_grid(CampaignGrid(scene_seeds=tuple(range(101, 101 + max(counts))),
-                                    extent_m=args.extent_m, hidden_rocks=(args.hidden_rocks,),
-                                    mission=mission))
+    tasks = expand_grid(grid_from_args(args))
+    warm = expand_grid(grid_from_args(args, tuple(range(101, 101 + max(counts)))))
     topts = TaskOptions(timeout_s=0, replay_sample=0.0)
     payload = len(pickle.dumps((run_task, tasks[0], topts)))
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} (the cores "
