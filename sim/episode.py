@@ -198,6 +198,7 @@ class Mission(MissionNavigation):
         self.start_tilt_deg = math.degrees(tilt)
         self._last_xyz = (x, y, z)
         self._anchor = (x, y, w.time_s)  # where and when progress is measured from (stuck)
+        self._lifted_at: tuple[float, float] | None = None  # where the vetoes were last lifted
         # Scans are due on distance or heading change since the last one (or after
         # sensor_every control steps at most): the world is static, so a scan from the same
         # pose sees nothing new. First scan at once.

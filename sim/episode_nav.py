@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from planner.onboard.recovery import may_lift_vetoes
 from sim import stop_rules
 from sim.episode_report import _NO_CELLS, _NO_POINTS, _NO_XY, replan_record
 from sim.report import Route
@@ -155,8 +156,11 @@ class MissionNavigation:
             self._message(f"  goal cut off: retargeted to the rim goal site at ({gx:.1f}, "
                           f"{gy:.1f}) m, {math.dist(per.goal_xy_m, self.route0[-1]):.1f} m "
                           f"from the planned goal")
-        if not res.ok and per.clear_vetoes():
+        if (not res.ok and may_lift_vetoes(self._lifted_at, (x, y),
+                                           self.recovery.config.relift_m)
+                and per.clear_vetoes()):
             # Last resort before a recovery: the vetoes may have shut the only way.
+            self._lifted_at = (x, y)
             res = per.replan((x, y))
             self.replans.append(replan_record(t, x, y, "vetoes_lifted", res, old_rem))
         verdict = stop_rules.no_route(res.ok, len(per.goal_sites_rc), (x, y), t)

@@ -39,12 +39,26 @@ class RecoveryConfig:
     speed_m_s: float = 0.15
     max_s: float = 15.0
     omega_max_rad_s: float = 0.4
+    # How far (m) the rover must be from where it last lifted its vetoes before it may lift
+    # them again (``may_lift_vetoes``).
+    relift_m: float = 5.0
 
     def __post_init__(self) -> None:
         if not (self.max_attempts >= 0 and self.backoff_m > 0 and self.speed_m_s > 0
-                and self.max_s > 0 and self.omega_max_rad_s > 0):
+                and self.max_s > 0 and self.omega_max_rad_s > 0 and self.relift_m >= 0):
             raise InputError(f"recovery: expected max_attempts >= 0 and positive distances, "
                              f"speed, time and yaw rate, got {self}")
+
+
+def may_lift_vetoes(last_lift_xy_m: tuple[float, float] | None, xy_m: tuple[float, float],
+                    relift_m: float) -> bool:
+    """Whether the rover, with no route left, may lift its footprint vetoes at ``xy_m``: the
+    first time, and again only ``relift_m`` away from where it last did. Lifted twice at one
+    place, the vetoes let the replan take the ways they shut, the footprint check shuts them
+    again, and the rover shuttles between them until its time runs out (a held-out run, seed
+    61, sun 15 deg, k 0.08, did so for 1,900 s within 3 m); refused, the back-off recovery
+    (vetoes kept) and then ``stuck`` follow."""
+    return last_lift_xy_m is None or math.dist(last_lift_xy_m, xy_m) >= relift_m
 
 
 @dataclass
