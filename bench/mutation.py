@@ -58,6 +58,7 @@ TARGETS: dict[str, tuple[tuple[str, ...] | None, tuple[str, ...]]] = {
     "planner/objective.py": (None, (
         f"{OPT}::test_objectives", f"{MUT}::test_an_objective_without_a_margin_targets_the_"
         "requirement_itself", f"{MUT}::test_field_optimum_equals_brute_force_over_its_own_space",
+        f"{MUT}::test_a_short_plans_energy_is_its_shortfall_plus_ten_kilometres",
         f"{OPT}::test_field_le_exhaustive_le_sa")),
     "planner/optimize/sa.py": (None, (
         OPT, f"{MUT}::test_the_annealer_accepts_fewer_uphill_moves_as_it_cools",

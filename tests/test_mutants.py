@@ -314,6 +314,15 @@ def test_an_objective_without_a_margin_targets_the_requirement_itself():
     assert hash(obj) == hash(make_objective("at-least", 100.0))
 
 
+def test_a_short_plans_energy_is_its_shortfall_plus_ten_kilometres():
+    # In metres, not through SHORT_PENALTY_M: a short plan's energy is what the plan file and
+    # the summary report, so the penalty's size is part of the answer, not only its order.
+    obj = make_objective("at-least", 100.0, 5.0)
+    assert obj.energy(104.0) == pytest.approx(10_001.0)
+    assert obj.energy(90.0) == pytest.approx(10_015.0)
+    assert obj.energy(105.0) == 0.0 and obj.energy(10_000.0) == pytest.approx(9_895.0)
+
+
 # ---- the annealer's successor and seed (found by bench/mutation.py) -------------------------
 def _open_problem(mpp: float):
     from planner.optimize.problem import PairProblem
