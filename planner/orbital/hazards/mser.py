@@ -51,10 +51,10 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
                                                           ltype=cv2.CV_32S)
     nb, blab, bstat, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8),
                                                           connectivity=8, ltype=cv2.CV_32S)
-    # One label image, built in place (dark wins where both, as np.where would).
+    # One label image, built in place (dark wins where both, as np.where would); blab is 0
+    # off the bright cells already.
     parts = blab.copy()
     parts[bright] += nd - 1
-    parts[~bright] = 0
     parts[dark] = dlab[dark]
     n = nd + nb - 1  # labels 0 (none), 1..nd-1 dark, nd..n-1 bright
     stats = np.concatenate([dstat, bstat[1:]], axis=0)
