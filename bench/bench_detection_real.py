@@ -5,6 +5,14 @@ sun elevation estimate against the scene's truth; the resolution limit. Writes
 
     .venv/bin/python bench/bench_detection_real.py [--out docs/detection.md]
         [--scene-seeds 0,1,2] [--quick] [--calibrate] [--plans]
+    .venv/bin/python bench/bench_detection_real.py --summary [--scene-seeds 0,5]
+        [--suns 10,15,20,30,45] [--extent-m 1280]
+
+``--summary`` writes nothing: it prints, per scene seed and given sun, the recall of the truth
+hazards of 2 m and more (all, 2-3 m, >= 3 m) and the ground marked over the truth hazards'
+share on a square crop of ``--extent-m`` metres (the scene's own tuning runs use 1280 m), and
+for the 12 NAC tiles the mean share marked and the pooled fresh recall, chance and lift
+(labels of 8 px and more, the sun estimated as in the tables).
 
 Real images (found with ``sim.datasets.shared_path``): a labelled crater is *fresh* when it
 casts a shadow (``planner.orbital.hazards.scoring.shadowed_boxes``: its box's 5th-percentile
@@ -344,6 +352,35 @@ def calibrate() -> None:
         print(" ".join(row), flush=True)
 
 
+def summary(seeds: list[int], suns: list[float], extent_m: float) -> None:
+    """``--summary``: the headline figures only, printed (see the module docstring)."""
+    from sim.scene import SceneParams, generate_scene, render_orbital
+
+    print("| seed | sun (deg) | recall >= 2 m | 2-3 m | >= 3 m | marked / truth |")
+    print("|" + " --- |" * 6)
+    for seed in seeds:
+        scene = generate_scene(SceneParams(seed=seed, extent_m=extent_m))
+        centres, diam, pit, cover = scene_truth(scene)
+        d_m = diam * scene.frame.mpp
+        big, small = d_m >= 2.0, (d_m >= 2.0) & (d_m < 3.0)
+        for e in suns:
+            image = render_orbital(scene, sun_elevation_deg=e, sun_azimuth_deg=SCENE_AZ)
+            hm = detect_hazards(image, scene.frame.mpp, HazardParams(sun_elevation_deg=e),
+                                exclude=pit)
+            r = [evaluate_detection(hm.occupancy, centres, diam, recall_mask=sel).recall
+                 for sel in (big, small, big & ~small)]
+            ratio = float((hm.occupancy & ~pit).mean()) / cover
+            print(f"| {seed} | {e:g} | {r[0]:.3f} | {r[1]:.3f} | {r[2]:.3f} | {ratio:.2f} |",
+                  flush=True)
+    fresh, marked = Tally(), []
+    for _, img, centres, diam, is_fresh, _ in nac_tiles():
+        hm = detect_hazards(img, NAC_MPP, HazardParams())
+        fresh.add(hm.occupancy, centres, diam, is_fresh & (diam >= MIN_LABEL_PX))
+        marked.append(hm.occupancy.mean())
+    print(f"NAC, 12 tiles: marked {np.mean(marked):.3f}; fresh recall | chance | lift | n = "
+          f"{fresh.cells()}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(REPO / "docs" / "detection.md"))
@@ -352,7 +389,15 @@ def main() -> None:
     ap.add_argument("--calibrate", action="store_true", help="print the tuning grid and stop")
     ap.add_argument("--plans", action="store_true",
                     help="only the plans section, replaced in --out")
+    ap.add_argument("--summary", action="store_true",
+                    help="print the headline figures only (scene crop at --suns, NAC tiles)")
+    ap.add_argument("--suns", default="10,15,20,30,45", help="--summary: sun elevations, deg")
+    ap.add_argument("--extent-m", type=float, default=1280.0, help="--summary: crop side, m")
     args = ap.parse_args()
+    if args.summary:
+        summary([int(s) for s in args.scene_seeds.split(",")],
+                [float(e) for e in args.suns.split(",")], args.extent_m)
+        return
     if args.calibrate:
         calibrate()
         return
