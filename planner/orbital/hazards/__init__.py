@@ -17,7 +17,9 @@ differs from its ring by ``min_contrast_z`` standard errors and ``min_contrast_s
 deviations of the image noise. (4) The sun (given, or estimated: ``planner.orbital.sun``) and
 the *steep-wall test* (below) keep only steep features, each cut to its shape: a shadowed
 part to its shadow and ``shadow_reach_px`` around it, a lit wall kept for its shadow to
-``lit_reach_px`` of it (``shape.py``). (5) Dark parts grow by ``margin_frac``
+``lit_reach_px`` of it (``shape.py``); and a lit part's compact core whose own cells imply a
+steep sun-facing wall is kept (``lit_cores.py``: a small crater's far wall that MSER merged
+with the lit slopes around it). (5) Dark parts grow by ``margin_frac``
 of their radius (a shadow is only part of its crater). (6) Hazards are the 8-connected
 components of the result, so a crater's shadow and lit wall are one hazard and the region list
 agrees with the occupancy grid ``W``.
@@ -64,7 +66,8 @@ Everything is array work (OpenCV MSER, connected components, distance transform,
 the only Python loop over regions builds the result list.
 
 Modules, one concern each: ``params`` (``HazardParams``, ``KINDS``), ``mser`` (steps 1-3),
-``steep`` (step 4 and the per-part measures), ``labelling`` (steps 5-6, the azimuth estimate
+``steep`` (step 4 and the per-part measures), ``shape`` and ``lit_cores`` (step 4's marks),
+``labelling`` (steps 5-6, the azimuth estimate
 and the kinds; the result types ``HazardRegion`` and ``HazardMap``), ``detect`` (the pipeline,
 ``detect_hazards``), ``resolution`` (the smallest hazard an image resolves) and ``scoring``
 (``evaluate_detection`` against truth discs).

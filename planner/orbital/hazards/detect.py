@@ -14,6 +14,7 @@ from planner.orbital.hazards.labelling import (
     grow_and_label,
     pair_offsets,
 )
+from planner.orbital.hazards.lit_cores import steep_lit_cores
 from planner.orbital.hazards.mser import candidate_parts
 from planner.orbital.hazards.params import HazardParams
 from planner.orbital.hazards.shape import trim_to_shadows
@@ -112,8 +113,11 @@ def detect_hazards(image: np.ndarray, mpp: float, params: HazardParams | None = 
     sun = SunEstimate(elev, az, el_src, az_src, n_feat, n_sh, given, bound)
     if p.steep_test and elev is not None:
         n0 = int((dark | bright).sum())
+        # Read before steep_parts keeps or drops whole parts: a core is a few cells of one.
+        cores = steep_lit_cores(m, bright, mpp, p, elev)
         dark, bright, table = steep_parts(m, dark, bright, mpp, p, elev,
                                           elev if bound is None else bound)
         dark, bright = trim_to_shadows(m, dark, bright, p, table["keep_bright"])
+        bright |= cores & ~dark
         counts["gentle_cells_dropped"] = n0 - int((dark | bright).sum())
     return grow_and_label(dark, bright, mpp, p, sigma, counts, sun)

@@ -98,6 +98,9 @@ class HazardParams:
     # (planner.orbital.hazards.shape): its level set spreads over dim walls and plain.
     shadow_reach_px: float = 2.0
     lit_reach_px: float = 4.0  # ...and a lit wall kept for it, to this many pixels of it
+    # A compact lit core that implies a steep wall is kept under a sun below this
+    # (planner.orbital.hazards.lit_cores): where the plain's lit slopes swallow small walls.
+    lit_core_max_sun_deg: float = 25.0
     pair_gap_px: int = 1  # a lit far wall may start this many cells after its shadow ends
     pair_area_ratio: float = 2.0  # a part joins a kept group up to this many times its area
     background_sigma_px: float = 12.0  # scale of the plain's level around features
@@ -205,6 +208,8 @@ class HazardParams:
         need(self.shadow_reach_px >= 0 and self.lit_reach_px >= 0,
              f"shadow_reach_px and lit_reach_px must be >= 0, got {self.shadow_reach_px}, "
              f"{self.lit_reach_px}")
+        need(0.0 <= self.lit_core_max_sun_deg <= 90.0,
+             f"lit_core_max_sun_deg must be in [0, 90] deg, got {self.lit_core_max_sun_deg}")
         need(self.background_sigma_px > 0 and self.pair_area_ratio > 0
              and self.pair_gap_px >= 0,
              "background_sigma_px and pair_area_ratio must be > 0, pair_gap_px >= 0")

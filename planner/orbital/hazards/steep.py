@@ -128,6 +128,11 @@ class PartMeasures:
     shadow_run_px: np.ndarray  # per shadow: its longest run along the sun (cells)
     lit_run_px: np.ndarray  # per shadow: the lit run right after that one (a far wall)
     shadow_width_px: np.ndarray  # per shadow: its extent across the sun
+    # Per bright cell (raster order): row, column and direct level (``lit_cores`` reads a
+    # lit part's cells one by one).
+    bright_rows: np.ndarray
+    bright_cols: np.ndarray
+    bright_direct: np.ndarray  # float32
 
     def shadowed(self, min_px: int) -> np.ndarray:
         """Dark parts holding at least ``min_px`` cells of cast shadow."""
@@ -210,7 +215,9 @@ def measure_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, p: Haz
         direct_bright=np.nan_to_num(rho_b, nan=0.0) * (1.0 + amb) - amb,
         direct_bright_hi=np.nan_to_num(rho_b_hi, nan=0.0) * (1.0 + amb) - amb,
         saturated=sat, bright_ceiling=ceiling, shadow_px=np.bincount(dlab[sr, sc], minlength=nd),
-        rim_rho=rim, shadow_run_px=run, lit_run_px=lit, shadow_width_px=width)
+        rim_rho=rim, shadow_run_px=run, lit_run_px=lit, shadow_width_px=width,
+        bright_rows=br, bright_cols=bc,
+        bright_direct=(rho_bv * (1.0 + amb) - amb).astype(np.float32))
 
 
 def steep_parts(m: PartMeasures, dark: np.ndarray, bright: np.ndarray, mpp: float,
