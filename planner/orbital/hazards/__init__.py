@@ -17,12 +17,12 @@ differs from its ring by ``min_contrast_z`` standard errors and ``min_contrast_s
 deviations of the image noise. (4) The sun (given, or estimated: ``planner.orbital.sun``) and
 the *steep-wall test* (below) keep only steep features, each cut to its shape: a shadowed
 part to its shadow and ``shadow_reach_px`` around it, a lit wall kept for its shadow to
-``lit_reach_px`` of it (``shape.py``); and a lit part's compact core whose own cells imply a
-steep sun-facing wall is kept (``lit_cores.py``: a small crater's far wall that MSER merged
-with the lit slopes around it). (5) Dark parts grow by ``margin_frac``
-of their radius (a shadow is only part of its crater). (6) Hazards are the 8-connected
-components of the result, so a crater's shadow and lit wall are one hazard and the region list
-agrees with the occupancy grid ``W``.
+``lit_reach_px`` of it (``shape.py``); under a sun below ``lit_core_max_sun_deg`` a lit
+part's compact core whose own cells imply a steep sun-facing wall is kept too (``lit_cores.py``:
+a small crater's far wall that MSER merged with the lit slopes around it). (5) Dark parts grow
+by ``margin_frac`` of their radius (a shadow is only part of its crater). (6) Hazards are the
+8-connected components of the result, so a crater's shadow and lit wall are one hazard and the
+region list agrees with the occupancy grid ``W``.
 
 Steep-wall test (step 4). Contrast alone cannot tell a fresh crater (depth/D ~0.2, walls
 25-40 deg: a hazard) from a degraded one (depth/D <= ~0.1, walls <= ~17 deg: terrain); on a
@@ -53,8 +53,9 @@ the ``min_diameter_m`` disc are dropped. ``steep_test=False`` keeps every contra
 (high recall, low precision), as does an image whose elevation is neither given nor estimable.
 
 Limits: at 1 m/px a 2 m crater spans two pixels and its rim and halo are below a pixel; under a
-sun of 10-15 deg such a crater's shadow looks like a degraded crater's self-shadow and about
-half of the 2-3 m fresh craters of the built-in scene are missed (``docs/detection.md``). On
+sun of 10 deg such a crater's shadow looks like a degraded crater's self-shadow, its lit wall
+is past the 8-bit ceiling, and two thirds of the 2-3 m fresh craters of the built-in scene are
+missed (a third at 15 deg; ``docs/detection.md``). On
 real NAC tiles under a grazing sun, the cast shadows alone cover 12-23 % of the ground.
 
 Input levels: MSER works on 8 bits. 8-bit images are used as they are; 16-bit (and float)
@@ -67,9 +68,9 @@ the only Python loop over regions builds the result list.
 
 Modules, one concern each: ``params`` (``HazardParams``, ``KINDS``), ``mser`` (steps 1-3),
 ``steep`` (step 4 and the per-part measures), ``shape`` and ``lit_cores`` (step 4's marks),
-``labelling`` (steps 5-6, the azimuth estimate
-and the kinds; the result types ``HazardRegion`` and ``HazardMap``), ``detect`` (the pipeline,
-``detect_hazards``), ``resolution`` (the smallest hazard an image resolves) and ``scoring``
+``labelling`` (steps 5-6, the azimuth estimate and the kinds; the result types
+``HazardRegion`` and ``HazardMap``), ``detect`` (the pipeline, ``detect_hazards``),
+``resolution`` (the smallest hazard an image resolves) and ``scoring``
 (``evaluate_detection`` against truth discs).
 """
 
