@@ -216,7 +216,7 @@ def measure_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, p: Haz
         direct_bright_hi=np.nan_to_num(rho_b_hi, nan=0.0) * (1.0 + amb) - amb,
         saturated=sat, bright_ceiling=ceiling, shadow_px=np.bincount(dlab[sr, sc], minlength=nd),
         rim_rho=rim, shadow_run_px=run, lit_run_px=lit, shadow_width_px=width,
-        bright_rows=br, bright_cols=bc,
+        bright_rows=br.astype(np.int32), bright_cols=bc.astype(np.int32),  # half of int64
         bright_direct=(rho_bv * (1.0 + amb) - amb).astype(np.float32))
 
 
