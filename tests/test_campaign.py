@@ -2,7 +2,7 @@
 after an interruption, failed and timed-out tasks, the table's deduplication, the grid and
 its keys, and the summary's statistics.
 
-The real tasks run on small built-in scenes (512 m, a 100 m requirement, LZ band 70-180 m):
+The real tasks run on small built-in scenes (512 m, a 50 m requirement, LZ band 60-110 m):
 a task takes 1-3 s. No assertion depends on which verdict a scene gives, only on the
 engine's bookkeeping being consistent with what the tasks returned."""
 
@@ -38,8 +38,9 @@ from sim.studies.campaign import (
     wilson_interval,
 )
 
-SMALL = {"extent_m": 512.0, "mission": {"requirement_m": 100.0,
-                                        "band": {"inner_m": 70.0, "outer_m": 180.0,
+# A 50 m traverse (a drive of a few seconds): these tests check the engine, not the drive.
+SMALL = {"extent_m": 512.0, "mission": {"requirement_m": 50.0,
+                                        "band": {"inner_m": 60.0, "outer_m": 110.0,
                                                  "candidates": 2000}}}
 TIMING_COLS = ("wall_s", "started_unix_s", "finished_unix_s", "plan_cached", "pid", "worker")
 
@@ -395,7 +396,7 @@ def test_grid_expansion_and_keys():
     assert [p["draw_seed"] for p in tasks[:3]] == [0, 1, 2]
     assert task_key({**tasks[0], "sun_elevation_deg": 20}) == task_key(tasks[0])
     assert task_key({**tasks[0], "rock_k": 0.0200001}) != task_key(tasks[0])
-    m = {**tasks[0]["mission"], "requirement_m": 100}
+    m = {**tasks[0]["mission"], "requirement_m": 50}
     assert task_key({**tasks[0], "mission": m}) == task_key(tasks[0])
     assert task_key(dict(reversed(list(tasks[0].items())))) == task_key(tasks[0])
     assert len(expand_grid(small_grid(scene_seeds=(1, 1)))) == 1

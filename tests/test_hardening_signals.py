@@ -87,8 +87,8 @@ def test_sigterm_while_planning_exits_130(world, tmp_path):
     assert _hidden(out) == []
 
 
-CAMPAIGN = ["campaign", "--workers", "0", "--extent-m", "512", "--requirement-m", "100",
-            "--band", "70,180", "--candidates", "2000", "--scene-seeds", "3", "--draws", "3",
+CAMPAIGN = ["campaign", "--workers", "0", "--extent-m", "512", "--requirement-m", "50",
+            "--band", "60,110", "--candidates", "2000", "--scene-seeds", "3", "--draws", "3",
             "--hidden-rocks", "1", "--flush-every", "1", "--no-progress"]
 
 

@@ -1,7 +1,7 @@
 """One run (sim.studies.run_once): the stages it composes give what the stages give by hand,
 what was done before an error stays in the result, a result given with its products skips the
 stages that made them, and the drive's options reach the simulator. Small built-in scenes
-(512 m, 100 m requirement): a run takes a few seconds."""
+(512 m, 50 m requirement): a run takes a few seconds."""
 
 from __future__ import annotations
 
@@ -21,8 +21,8 @@ from sim.studies.run_once import (
     sim_config,
 )
 
-MISSION = {"requirement_m": 100.0, "band": {"inner_m": 70.0, "outer_m": 180.0,
-                                            "candidates": 2000}}
+MISSION = {"requirement_m": 50.0, "band": {"inner_m": 60.0, "outer_m": 110.0,
+                                           "candidates": 2000}}
 WALL = ("wall", "real_time_factor")
 
 
