@@ -300,8 +300,9 @@ def _child(tests: tuple[str, ...]) -> None:
                 del sys.modules[name]
         import pytest
 
-        code = int(pytest.main(["-q", "-x", "-p", "no:cacheprovider", "-p", "no:randomly",
-                                *tests]))
+        # -n 0: this child is already one of the runner's parallel jobs (no xdist workers).
+        code = int(pytest.main(["-q", "-x", "-n", "0", "-p", "no:cacheprovider",
+                                "-p", "no:randomly", *tests]))
     finally:
         os._exit(code)
 

@@ -29,6 +29,12 @@ def shared_or_skip(relative: str) -> Path:
     return path
 
 
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """``-n auto``: one worker per core, at most 4: each worker peaks near 1 GB (a default
+    scene's detection and drive), and the campaign tests start Dask workers of their own."""
+    return max(1, min(4, os.cpu_count() or 1))
+
+
 @pytest.fixture(scope="session")
 def real_dir() -> Path:
     """The real Mars HRSC tile with hand-labelled craters."""
