@@ -22,7 +22,7 @@ from sim.episode import Mission, inputs_from_plan
 from sim.replay import record_mission, sim_log_from, view_defaults
 from sim.scene import SceneParams, generate_scene, render_orbital
 
-WINDOW_PT = (1200, 750)
+WINDOW_PT = (640, 400)
 # Panel interiors as fractions of the screenshot (x0, x1, y0, y1), inside the title bars and
 # splitters of the stored layout: map and events left (4:1), 3-D and plots right (1:1).
 ORBIT_BOX = (0.02, 0.47, 0.12, 0.72)
