@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from planner.config import BandConfig, MissionConfig
+from planner.core.illumination import Illumination
 from planner.cspace import clearance_m, rover_cspace
-from planner.mission import PLAN_SCHEMA_VERSION, plan_mission
+from planner.mission import PLAN_SCHEMA_VERSION, image_terrain, plan_mission, plan_on_map
+from planner.site import detect_site
 from sim.cli import main as cli
 from sim.scene import SceneParams, generate_scene, render_orbital
 
@@ -90,8 +92,12 @@ def test_field_le_exhaustive_le_sa_on_a_scene(small_site, objective):
     scene, image = small_site
     base = MissionConfig(requirement_m=300.0, objective=objective, length_margin_m=0.0,
                          band=BandConfig(inner_m=150.0, outer_m=450.0, candidates=1500))
-    res = {o: plan_mission(image, scene.frame.mpp, base.replace(optimizer=o), seed=1,
-                           sun_elevation_deg=45.0)
+    # plan_mission is plan_on_map(detect_site(...)) (tests/test_facade.py): the optimisers
+    # share one detection and one photoclinometry DTM, as they share the image.
+    sun = Illumination(45.0, base.illumination.sun_azimuth_deg)
+    site = detect_site(image, scene.frame.mpp, sun, base.hazards, pit=base.pit)
+    terrain = image_terrain(image, site, None, base)
+    res = {o: plan_on_map(site, base.replace(optimizer=o), seed=1, terrain=terrain)
            for o in ("field", "exhaustive", "sa")}
     e = {o: r.best.energy for o, r in res.items()}
     # exhaustive and SA search the same space (each start with its KNN goal): exact.
