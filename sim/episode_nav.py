@@ -18,15 +18,28 @@ from typing import Any
 
 import numpy as np
 
-from planner.onboard.recovery import may_lift_vetoes
+from planner.onboard.footprint import arc_pose
+from planner.onboard.recovery import may_lift_vetoes, on_own_track, pocket_cost
 from sim import stop_rules
 from sim.episode_report import _NO_CELLS, _NO_POINTS, _NO_XY, replan_record
 from sim.report import Route
 from sim.stop_rules import Verdict
 
 BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds blocked
-RETRACE_STEPS = 1200  # track kept for a back-off: the last minute of control steps
+# Track kept for a back-off: the last 200 s of control steps (the longest back-off, 6 m, at
+# its 0.15 m/s is 40 s of driving; the rover may have turned and crept before that).
+RETRACE_STEPS = 4000
 RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
+RETRACE_DS_M = 0.05  # pose spacing along it when it is matched against the track
+# A back-off pose counts as one the rover stood in within these (the squeeze margin; a
+# rotation that moves a corner of the footprint by no more than that).
+RETRACE_TOL_M = 0.08
+RETRACE_TOL_RAD = 0.1
+# Round a place where a recovery started, the global cells within POCKET_M cost
+# POCKET_COST_PER_FAILURE more per metre for each recovery there, up to POCKET_COST_CAP.
+POCKET_M = 3.0
+POCKET_COST_PER_FAILURE = 4.0
+POCKET_COST_CAP = 16.0
 REPLAN_LOG_CELLS = 8  # conflict cells kept in a replan record (the first, in route order)
 # On the rim short of the traverse requirement, the rover drives on to a goal site at least
 # the shortfall plus this far (m), at most DRIVE_ON_MAX times.
@@ -95,8 +108,23 @@ class MissionNavigation:
             return False
         self._message(f"  recovery {len(self.recovery.records)} of "
                       f"{self.recovery.config.max_attempts} at ({x:.1f}, {y:.1f}) m: {why}")
+        # The pocket it is in costs more on the global map, the more so each time.
+        self.perception.penalise((x, y), POCKET_M, pocket_cost(
+            self.recovery.failures_near(x, y, POCKET_M), POCKET_COST_PER_FAILURE,
+            POCKET_COST_CAP))
         self._scan_at = (x, y, self._now[3], self.n_ctrl)
         return True
+
+    def _retraces(self, x: float, y: float, yaw: float, kappa: float) -> bool:
+        """Whether backing ``RETRACE_CHECK_M`` on curvature ``kappa`` keeps to poses of the
+        rover's own recent track (``on_own_track``)."""
+        n = len(self.steps)
+        k = max(n - RETRACE_STEPS, 0)
+        st = self.steps
+        track = np.stack([st.x_m[k:n], st.y_m[k:n], st.yaw_rad[k:n]], axis=1)
+        s = -np.arange(RETRACE_DS_M, RETRACE_CHECK_M + 1e-9, RETRACE_DS_M)
+        poses = np.array([arc_pose(x, y, yaw, kappa, float(d)) for d in s])
+        return on_own_track(poses, track, RETRACE_TOL_M, RETRACE_TOL_RAD)
 
     def _after_recoveries(self, verdict: Verdict) -> Verdict:
         n = len(self.recovery.records)
@@ -115,6 +143,8 @@ class MissionNavigation:
             if rec.phase == "backoff":
                 # The way back, or the nearest reverse arc clear behind.
                 kappa, clear = per.motion.reverse_arc(x, y, yaw, w / v, RETRACE_CHECK_M)
+                if clear < RETRACE_CHECK_M and self._retraces(x, y, yaw, w / v):
+                    kappa, clear = w / v, RETRACE_CHECK_M  # back over poses it stood in
                 v, _ = rec.step(t, x, y, yaw, clear)
                 w = v * kappa
             if rec.phase == "backoff":

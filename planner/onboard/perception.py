@@ -185,6 +185,16 @@ class Perception:
         self.planner.cells_changed(cells)
         return cells
 
+    def penalise(self, xy_m: tuple[float, float], radius_m: float, cost: float) -> np.ndarray:
+        """Make the global cells within ``radius_m`` of ``xy_m`` cost at least ``cost`` extra
+        per metre (a pocket the rover could not get out of: ``recovery.pocket_cost``); returns
+        the cells whose cost rose (sent to D* Lite)."""
+        rc0 = self.grid.xy_to_rc(np.asarray(xy_m, dtype=np.float64))
+        cells = np.asarray(rc0, dtype=np.int64)[None, :] + disc_stencil(radius_m, self.mpp)
+        dear = self.map.add_cost(cells, cost)
+        self.planner.cells_changed(dear)
+        return dear
+
     def clear_vetoes(self) -> int:
         """Lift the local planner's vetoes (a recovery looks again); returns how many."""
         cells = self.map.clear_vetoes()
