@@ -30,7 +30,11 @@ BLOCKED_VETO_M = 1.5  # route vetoed ahead of a rover the local planner finds bl
 # its 0.15 m/s is 40 s of driving; the rover may have turned and crept before that).
 RETRACE_STEPS = 4000
 RETRACE_CHECK_M = 0.4  # the back-off checked this far behind, each step
-RETRACE_DS_M = 0.05  # pose spacing along it when it is matched against the track
+# Where the check behind fails, the back-off goes on while the next RETRACE_TRACK_M (m; two
+# seconds at the back-off's speed, checked again every control step) keeps to the track,
+# its poses RETRACE_DS_M apart: a longer stretch of one arc parts from a track that curved.
+RETRACE_TRACK_M = 0.15
+RETRACE_DS_M = 0.025
 # A back-off pose counts as one the rover stood in within these (the squeeze margin; a
 # rotation that moves a corner of the footprint by no more than that).
 RETRACE_TOL_M = 0.08
@@ -116,13 +120,13 @@ class MissionNavigation:
         return True
 
     def _retraces(self, x: float, y: float, yaw: float, kappa: float) -> bool:
-        """Whether backing ``RETRACE_CHECK_M`` on curvature ``kappa`` keeps to poses of the
+        """Whether backing ``RETRACE_TRACK_M`` on curvature ``kappa`` keeps to poses of the
         rover's own recent track (``on_own_track``)."""
         n = len(self.steps)
         k = max(n - RETRACE_STEPS, 0)
         st = self.steps
         track = np.stack([st.x_m[k:n], st.y_m[k:n], st.yaw_rad[k:n]], axis=1)
-        s = -np.arange(RETRACE_DS_M, RETRACE_CHECK_M + 1e-9, RETRACE_DS_M)
+        s = -np.arange(RETRACE_DS_M, RETRACE_TRACK_M + 1e-9, RETRACE_DS_M)
         poses = np.array([arc_pose(x, y, yaw, kappa, float(d)) for d in s])
         return on_own_track(poses, track, RETRACE_TOL_M, RETRACE_TOL_RAD)
 

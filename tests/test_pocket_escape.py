@@ -1,0 +1,125 @@
+"""Getting out of a pocket of rocks (issue 14's held-out failures, boxed in at k = 0.08): the
+back-off retreats further each attempt, retraces poses the rover stood in where the footprint
+check fails from where it stands, and the pocket grows dearer on the global map with each
+recovery there, so D* Lite routes round the rock field instead of back into it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner.core.errors import InputError
+from planner.core.frames import GridFrame
+from planner.onboard.perception import Perception
+from planner.onboard.recovery import (
+    Recovery,
+    RecoveryConfig,
+    backoff_distance_m,
+    backoff_time_s,
+    on_own_track,
+    pocket_cost,
+)
+
+
+def test_the_backoff_distance_escalates_per_attempt_and_then_holds():
+    growth = RecoveryConfig().backoff_growth_m
+    assert [backoff_distance_m(a, 1.0, growth) for a in (1, 2, 3, 4, 5)] == [1, 3, 6, 6, 6]
+    # Scaled by the first back-off: 0.5 m first is 0.5, 1.5, 3 m.
+    assert [backoff_distance_m(a, 0.5, growth) for a in (1, 2, 3)] == [0.5, 1.5, 3.0]
+    assert backoff_distance_m(0, 1.0, growth) == 1.0  # before any attempt: the first's
+    with pytest.raises(InputError):
+        RecoveryConfig(backoff_growth_m=())
+    with pytest.raises(InputError):
+        RecoveryConfig(backoff_growth_m=(1.0, 0.0))
+
+
+def test_a_longer_backoff_gets_the_time_to_drive_it():
+    assert backoff_time_s(1.0, 0.15, 15.0) == 15.0  # the floor
+    assert backoff_time_s(6.0, 0.15, 15.0) == pytest.approx(80.0)
+
+
+def _straight_track(n: int = 400, step_m: float = 0.025) -> np.ndarray:
+    """Poses driven east along y = 0 from x = 0 (oldest first), 10 m."""
+    x = np.arange(n) * step_m
+    return np.stack([x, np.zeros(n), np.zeros(n)], axis=1)
+
+
+def _drive_recovery(rec: Recovery, track: np.ndarray) -> float:
+    """Run one back-off from the end of ``track`` with the rover following the command
+    exactly (clear behind); the distance backed (m)."""
+    x, y, yaw = track[-1]
+    assert rec.start(0.0, x, y, "test", track[:-1, :2])
+    t, dt = 0.0, 0.05
+    while rec.phase == "backoff":
+        v, w = rec.step(t, x, y, yaw, math.inf)
+        x, y, yaw = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw), yaw + w * dt
+        t += dt
+        assert t < 200.0
+    rec.finish()
+    return math.hypot(x - track[-1, 0], y - track[-1, 1])
+
+
+def test_each_recovery_backs_off_further_along_the_track():
+    rec = Recovery(RecoveryConfig())
+    track = _straight_track()
+    backed = [_drive_recovery(rec, track) for _ in range(3)]
+    assert backed[0] == pytest.approx(1.0, abs=0.05)
+    assert backed[1] == pytest.approx(3.0, abs=0.05)
+    assert backed[2] == pytest.approx(6.0, abs=0.05)
+    assert rec.summary()["backed_m"] == pytest.approx(backed, abs=0.01)
+
+
+def test_a_pose_counts_as_stood_in_only_near_the_track_in_place_and_heading():
+    track = _straight_track()
+    on = np.array([[5.0, 0.05, 0.05], [4.6, -0.05, -0.05]])
+    assert on_own_track(on, track, 0.08, 0.1)
+    assert not on_own_track(np.array([[5.0, 0.12, 0.0]]), track, 0.08, 0.1)  # beside it
+    assert not on_own_track(np.array([[5.0, 0.0, 0.3]]), track, 0.08, 0.1)  # turned
+    assert not on_own_track(np.array([[11.0, 0.0, 0.0]]), track, 0.08, 0.1)  # beyond it
+    # One pose off the track is enough to refuse the motion.
+    assert not on_own_track(np.vstack([on, [[5.0, 0.2, 0.0]]]), track, 0.08, 0.1)
+    assert not on_own_track(on, np.zeros((0, 3)), 0.08, 0.1)
+    # Heading wraps: -pi and pi are the same heading.
+    back = track.copy()
+    back[:, 2] = math.pi
+    assert on_own_track(np.array([[5.0, 0.0, -math.pi + 0.01]]), back, 0.08, 0.1)
+
+
+def test_the_pocket_cost_grows_with_each_failure_there_and_is_capped():
+    assert [pocket_cost(n, 4.0, 16.0) for n in range(6)] == [0, 4, 8, 12, 16, 16]
+    rec = Recovery(RecoveryConfig())
+    rec.start(0.0, 0.0, 0.0, "a")
+    rec.finish()
+    rec.start(1.0, 1.0, 0.0, "b")
+    rec.finish()
+    rec.start(2.0, 20.0, 0.0, "c")
+    assert rec.failures_near(0.5, 0.0, 3.0) == 2
+    assert rec.failures_near(20.0, 0.0, 3.0) == 1
+
+
+def test_the_learned_cost_marks_the_pocket_cells_and_the_replan_goes_round_it():
+    """A straight route east; a pocket penalised on it (radius 3 m, the cost of three
+    failures): the cells within 3 m of it, and only those, cost 12 more per metre, D* Lite's
+    route now keeps out of it, and lifting the vetoes leaves the learned cost in place."""
+    g = GridFrame((41, 81), 1.0, (0.0, 0.0))
+    a, b = g.rc_to_xy(np.array([20, 5])), g.rc_to_xy(np.array([20, 75]))
+    per = Perception(np.zeros(g.shape, bool), g, b, inflate_m=1.0)
+    per.set_route(np.stack([a, b]))
+    before = per.costmap()
+    first = per.replan(tuple(a))
+    centre = g.rc_to_xy(np.array([20, 40]))
+    assert np.any(np.all(first.path_rc == [20, 40], axis=1))  # through the pocket
+    cells = per.penalise(tuple(centre), 3.0, pocket_cost(3, 4.0, 16.0))
+    rr, cc = np.mgrid[0:41, 0:81]
+    inside = np.hypot(rr - 20, cc - 40) <= 3.0 + 1e-9
+    assert {tuple(c) for c in cells} == {tuple(c) for c in np.argwhere(inside)}
+    after = per.costmap()
+    assert np.allclose(after[inside] - before[inside], 12.0)
+    assert np.array_equal(after[~inside], before[~inside])
+    res = per.replan(tuple(a))
+    assert res.ok and not inside[res.path_rc[:, 0], res.path_rc[:, 1]].any()
+    per.veto(g.rc_to_xy(np.array([[10, 10]])))
+    per.clear_vetoes()
+    assert np.allclose(per.costmap()[inside] - before[inside], 12.0)
