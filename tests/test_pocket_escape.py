@@ -21,6 +21,8 @@ from planner.onboard.recovery import (
     on_own_track,
     pocket_cost,
 )
+from sim.episode_nav import MissionNavigation
+from sim.report import StepLog
 
 
 def test_the_backoff_distance_escalates_per_attempt_and_then_holds():
@@ -123,3 +125,69 @@ def test_the_learned_cost_marks_the_pocket_cells_and_the_replan_goes_round_it():
     per.veto(g.rc_to_xy(np.array([[10, 10]])))
     per.clear_vetoes()
     assert np.allclose(per.costmap()[inside] - before[inside], 12.0)
+
+
+class _Rover:
+    def __init__(self) -> None:
+        self.commands: list[tuple[float, float]] = []
+
+    def drive(self, v: float, w: float) -> None:
+        self.commands.append((v, w))
+
+    def hold(self) -> None:
+        self.commands.append((0.0, 0.0))
+
+
+class _Motion:
+    """The local planner where a rock seen late sits inside the footprint's margin: no
+    reverse arc is clear at all, not even from where the rover stands."""
+
+    def reverse_arc(self, x: float, y: float, yaw: float, kappa: float,
+                    length_m: float) -> tuple[float, float]:
+        return kappa, 0.0
+
+
+class _Boxed(MissionNavigation):
+    """The back-off hook of ``sim.episode.Mission`` on a straight track driven east, with the
+    footprint check behind failing everywhere."""
+
+    def __init__(self, track: np.ndarray) -> None:
+        self.steps = StepLog(len(track) + 16)
+        for x, y, yaw in track:
+            self.steps.append(0.0, x, y, 0.0, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.recovery = Recovery(RecoveryConfig())
+        self.perception = type("P", (), {"motion": _Motion()})()
+        self._rover = _Rover()
+        self._scan_at = (*track[-1], 0)  # scanned where it stands; no scan due on the way
+        self._scan_m = math.inf
+        self._cmd = (0.0, 0.0, 0.0)
+        self.n_ctrl = 0
+        self.perception.stand = lambda *a: None
+        self._scan = lambda *a: None
+        self._replan = lambda *a: None  # the re-scan's replan is not this test's
+
+
+def test_a_rover_whose_check_behind_fails_backs_off_over_its_own_track_only():
+    """Where every reverse arc fails the footprint check from the start (the held-out runs
+    spent their four recoveries in 0.4 s without moving), the back-off still drives back
+    over the poses the rover came by; turned off its track, it stops and re-scans."""
+    track = _straight_track()
+    m = _Boxed(track)
+    x, y, yaw = track[-1]
+    assert m.recovery.start(0.0, x, y, "boxed", track[:-1, :2])
+    assert m._recover(0.0, x, y, yaw) is None
+    v, w = m._rover.commands[-1]
+    assert v < 0 and abs(w) < 1e-6 and m.recovery.phase == "backoff"
+    # Driven as commanded, step by step, it backs its full first metre over the track.
+    t, px = 0.0, x
+    while m.recovery.phase == "backoff" and t < 30.0:
+        t += 0.05
+        px += 0.05 * m._rover.commands[-1][0]
+        m.steps.append(t, px, y, 0.0, yaw, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        m._recover(t, px, y, yaw)
+    assert m.recovery.phase == "" and x - px == pytest.approx(1.0, abs=0.02)
+    # Turned 0.3 rad off the heading it drove in: the way behind is no pose it stood in.
+    m2 = _Boxed(track)
+    assert m2.recovery.start(0.0, x, y, "boxed", track[:-1, :2])
+    assert m2._recover(0.0, x, y, yaw + 0.3) is None
+    assert m2.recovery.phase == "" and m2._rover.commands[-1] == (0.0, 0.0)
