@@ -191,3 +191,37 @@ def test_a_rover_whose_check_behind_fails_backs_off_over_its_own_track_only():
     assert m2.recovery.start(0.0, x, y, "boxed", track[:-1, :2])
     assert m2._recover(0.0, x, y, yaw + 0.3) is None
     assert m2.recovery.phase == "" and m2._rover.commands[-1] == (0.0, 0.0)
+
+
+def test_cells_the_rover_drove_through_stay_passable_on_the_global_map():
+    """A pocket's rocks seen after the rover drove in make the cells it came by lethal (the
+    inflation is a bound for any heading): held-out runs then found no route from where
+    they stood. Cells it drove through stay passable, dearer; vetoes and the prior still
+    block them, and the costmap agrees with ``cost_at``."""
+    g = GridFrame((21, 41), 1.0, (0.0, 0.0))
+    a, b = g.rc_to_xy(np.array([10, 2])), g.rc_to_xy(np.array([10, 38]))
+    per = Perception(np.zeros(g.shape, bool), g, b, inflate_m=1.0, soft_m=2.0, soft_cost=2.0)
+    per.set_route(np.stack([a, b]))
+    # Driven east from x = -18 to -10 m (stand is called at each scan).
+    for x in np.arange(-18.0, -9.9, 0.25):
+        per.stand(float(x), float(a[1]), 0.0)
+    drove = per.map.driven.copy()
+    assert drove[10, 2:11].all() and drove.sum() == 9
+    # Rocks beside the track, seen now: cells within 1 m of them would be lethal.
+    per.ingest(np.array([[-14.0, a[1] + 0.6], [-30.0, a[1] + 0.6]]))
+    assert not per.blocked[10, 6] and per.costmap()[10, 6] == pytest.approx(1.0 + 2.0, abs=0.2)
+    assert per.blocked[9, 6]  # beside the track: lethal as before
+    # Driving through a cell already lethal frees it.
+    per.ingest(np.array([[-9.0, a[1]]]))
+    assert per.blocked[10, 11]
+    per.stand(-9.0, float(a[1]), 0.0)
+    assert not per.blocked[10, 11]
+    rc = np.argwhere(np.ones(g.shape, bool))
+    assert np.array_equal(per.costmap().ravel(), per.map.cost_at(rc))
+    # A veto on a driven cell still blocks it, and lifting it frees it again.
+    per.veto(g.rc_to_xy(np.array([[10, 6]])))
+    assert per.blocked[10, 6]
+    per.clear_vetoes()
+    assert not per.blocked[10, 6]
+    res = per.replan((-9.0, float(a[1])))
+    assert res.ok

@@ -18,6 +18,8 @@ replanner as its new goal.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from planner.core.frames import GridFrame
@@ -77,6 +79,7 @@ class Perception:
         self.footprint = footprint or Footprint(0.5, 0.48)
         self.motion = LocalPlanner(self.local, self.footprint, local_planner)
         self.steep_cost = float(steep_cost)
+        self._stood: tuple[float, float] | None = None  # where ``stand`` was last called
 
     # ---- views -----------------------------------------------------------------------------
     @property
@@ -155,10 +158,17 @@ class Perception:
         return np.concatenate([cells, dear]) if len(dear) else cells
 
     def stand(self, x_m: float, y_m: float, yaw_rad: float) -> None:
-        """The rover stands here: the ground under its footprint is known."""
+        """The rover stands here: the ground under its footprint is known, and the global
+        cells its centre crossed since the last call are ones it drove (``mark_driven``)."""
         fp = self.footprint
         self.local.recentre((x_m, y_m))
         self.local.mark_traversed(x_m, y_m, yaw_rad, fp.half_length_m, fp.half_width_m)
+        a = np.array(self._stood if self._stood is not None else (x_m, y_m))
+        b = np.array((x_m, y_m))
+        n = max(math.ceil(4.0 * float(np.hypot(*(b - a))) / self.mpp), 1)  # quarter cells
+        xy = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        self.planner.cells_changed(self.map.mark_driven(self.grid.xy_to_rc(xy)))
+        self._stood = (x_m, y_m)
 
     def near_detection(self, xy_m: tuple[float, float], radius_m: float) -> bool:
         return self.map.near_detection(xy_m, radius_m)

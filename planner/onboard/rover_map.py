@@ -150,6 +150,8 @@ class RoverMap:
         self.hazard_dist_m = np.full(frame.shape, np.inf, dtype=np.float32)
         self.blocked = prior.copy()
         self.detected = np.zeros(frame.shape, dtype=bool)
+        # Cells the rover's centre has driven through (``mark_driven``).
+        self.driven = np.zeros(frame.shape, dtype=bool)
         # Epoch at which each cell was blocked by a hazard (0: never / prior).
         self.stamp = np.zeros(frame.shape, dtype=np.int32)
         self.epoch = 0
@@ -210,8 +212,11 @@ class RoverMap:
         dnew = self.hazard_dist_m[r, c]
         lethal = dnew <= self.inflate_m + 1e-6
         band = max(self.soft_m - self.inflate_m, 1e-9)
-        extra = np.where(lethal, 0.0, self.soft_cost * np.clip(
+        # A cell the rover has driven through stays passable, at the band's dearest.
+        passed = self.driven[r, c]
+        extra = np.where(lethal, np.where(passed, self.soft_cost, 0.0), self.soft_cost * np.clip(
             1.0 - (dnew - self.inflate_m) / band, 0.0, 1.0)).astype(np.float32)
+        lethal &= ~passed
         hz = self.hazard_layer
         hz.extra[r, c] = np.maximum(hz.extra[r, c], extra)
         newly = lethal & ~self.blocked[r, c]
@@ -253,6 +258,32 @@ class RoverMap:
         self.stamp[rc[:, 0], rc[:, 1]] = self.epoch
         self.vetoed += len(rc)
         return rc
+
+    def mark_driven(self, cells_rc: np.ndarray) -> np.ndarray:
+        """The rover's centre has driven through cells ``(k, 2)``: a hazard's inflation (a
+        bound for every heading) no longer blocks them, they cost ``soft_cost`` extra instead.
+        Held-out runs boxed in at k = 0.08 found no route from where they stood (D* Lite
+        expanded 2 to 10 cells): the cells they had come by were lethal since, so the way back
+        out of the pocket was shut on the map that should lead out of it. Prior and veto cells
+        stay blocked; the footprint check still judges every motion. Returns the cells whose
+        cost fell."""
+        rc = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
+        rc = rc[self.frame.inside_rc(rc)]
+        if len(rc) == 0:
+            return rc
+        rc = np.unique(rc, axis=0)
+        rc = rc[~self.driven[rc[:, 0], rc[:, 1]]]
+        if len(rc) == 0:
+            return rc
+        r, c = rc[:, 0], rc[:, 1]
+        self.driven[r, c] = True
+        hz = self.hazard_layer
+        free = hz.lethal[r, c]
+        r, c = r[free], c[free]
+        hz.lethal[r, c] = False
+        hz.extra[r, c] = np.maximum(hz.extra[r, c], np.float32(self.soft_cost))
+        self.blocked[r, c] = self.prior[r, c] | hz.veto[r, c]
+        return np.stack([r, c], axis=1).astype(np.int64)
 
     def clear_vetoes(self) -> np.ndarray:
         """Lift every veto (after a recovery the rover sees the place afresh); returns the
