@@ -125,6 +125,9 @@ def test_boxed_in_all_round_with_no_recovery_left_is_stuck_on_the_spot():
     cfg = SimConfig(lz_clear_m=0.0, recovery=RecoveryConfig(max_attempts=1))
     rep = Mission(site, hidden_rocks=0, seed=0, config=cfg).run().report
     assert rep.verdict == "stuck" and not rep.collisions
-    assert rep.reason.startswith("no clear motion for the footprint (")
+    # The cell it stands on stays passable on its global map (it drove there), so the ring
+    # may close the map's routes before the footprint check finds no motion: either is stuck.
+    assert rep.reason.startswith(("no clear motion for the footprint (",
+                                  "no collision-free route to the goal"))
     assert rep.reason.endswith("(after 1 back-off recoveries)")
     assert rep.odometer_m < 0.3 and rep.navigation["attempts"] == 1
