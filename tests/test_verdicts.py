@@ -95,8 +95,9 @@ def test_a_rover_that_makes_no_progress_is_stuck(runs):
     rep = runs["stuck"].report
     assert rep.verdict == "stuck", rep.reason
     assert "moved less than 0.5 m in 3 s" in rep.reason
-    # (the rover backs off and retries first: recoveries move it, never towards the goal)
-    assert 3.0 < rep.sim_time_s < 120.0 and not rep.passed
+    # (the rover backs off and retries first: recoveries move it, never towards the goal;
+    # the four back-offs retreat 1, 3, 6 and 6 m at 0.15 m/s, 107 s of driving)
+    assert 3.0 < rep.sim_time_s < 200.0 and not rep.passed
     assert rep.final_dist_to_goal_m > 0.9 * 12.0
 
 
