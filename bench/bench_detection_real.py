@@ -326,6 +326,22 @@ def replace_section(path: Path, section: list[str]) -> None:
     atomic_write_text(path, "\n".join(old[:start] + section + old[end:]) + "\n")
 
 
+FIRST_TABLE = "## LRO NAC, 12 tiles at 0.5 m/px"
+
+
+def with_notes_kept(path: Path, lines: list[str]) -> list[str]:
+    """``lines`` (a whole generated document) with the hand-written sections of the one at
+    ``path`` kept: those between its introduction and its first generated table, where each
+    round records what it measured by hand. A full run rewrites the tables, never the notes."""
+    old = path.read_text().splitlines() if path.exists() else []
+    first = next((i for i, ln in enumerate(old) if ln.startswith("## ")), None)
+    table = next((i for i, ln in enumerate(old) if ln == FIRST_TABLE), None)
+    if first is None or table is None or first >= table:
+        return lines
+    at = lines.index(FIRST_TABLE)
+    return lines[:at] + old[first:table] + lines[at:]
+
+
 def calibrate() -> None:
     """The grid the shadow settings were chosen from: tuning tiles and the scene's seed 0."""
     from sim.scene import SceneParams, generate_scene, render_orbital
@@ -416,7 +432,7 @@ def main() -> None:
              "Tuned on the NAC tiles marked *yes* and the scene's seed 0; the others are held "
              "out. *shadow* is the tile's share of cells under 0.35 of the local plain: "
              "the cast shadows a detector that finds every shadowed crater must mark.", "",
-             "## LRO NAC, 12 tiles at 0.5 m/px", ""]
+             FIRST_TABLE, ""]
     tiles = nac_tiles()
     nac = real_section("NAC", tiles, NAC_MPP, lines)
     guess = guessed_suns(tiles, lines)
@@ -433,7 +449,7 @@ def main() -> None:
         plans_section(lines)
     lines += [f"Whole run: {time.perf_counter() - t_start:.0f} s.", ""]
     out = Path(args.out)
-    atomic_write_text(out, "\n".join(lines))
+    atomic_write_text(out, "\n".join(with_notes_kept(out, lines)))
     print(f"NAC: fresh recall {nac['fresh']:.3f}, chance {nac['chance']:.3f}, lift "
           f"{nac['lift']:.3f}, marked {nac['marked']:.3f}, degraded recall "
           f"{nac['degraded']:.3f}; fresh recall estimated/20/45 deg "
