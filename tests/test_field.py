@@ -92,3 +92,53 @@ def test_no_valid_source_gives_unreachable_field() -> None:
 def test_bad_sources_are_input_error(src: np.ndarray) -> None:
     with pytest.raises(InputError, match=r"field sources must be a \(k, 2\) integer array"):
         distance_field(np.ones((4, 4), np.float32), 1.0, src)
+
+
+@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("heap_slots", [1 << 16, 8])
+def test_bounded_field_equals_the_full_one_at_its_targets(seed: int, heap_slots: int,
+                                                          monkeypatch: pytest.MonkeyPatch
+                                                          ) -> None:
+    """Stopping once every reachable target is final gives, at each target and on its path,
+    the very values (dist, source, next hop) of the full search: bit for bit, ties included."""
+    monkeypatch.setattr(field_mod, "_HEAP_SLOTS", heap_slots)
+    cost, mpp, src = random_case(seed)
+    rng = np.random.default_rng(1000 + seed)
+    rows, cols = cost.shape
+    k = int(rng.integers(0, 12))
+    # Some targets off the grid, on obstacles, unreachable or repeated.
+    tgt = np.stack([rng.integers(-1, rows + 1, k), rng.integers(-1, cols + 1, k)], axis=1)
+    full = distance_field(cost, mpp, src)
+    part = distance_field(cost, mpp, src, targets_rc=tgt)
+    for r, c in tgt:
+        if not (0 <= r < rows and 0 <= c < cols):
+            continue
+        assert part.dist_m[r, c] == full.dist_m[r, c] or (
+            np.isinf(part.dist_m[r, c]) and np.isinf(full.dist_m[r, c]))
+        assert part.source_index[r, c] == full.source_index[r, c]
+        assert part.next_hop[r, c] == full.next_hop[r, c]
+        a, b = full.path_from((r, c)), part.path_from((r, c))
+        assert (a is None and b is None) or np.array_equal(a, b)
+    # Every cell the bounded search finalised before stopping holds its full-search value.
+    done = np.isfinite(part.dist_m) & (part.dist_m <= max(
+        [part.dist_m[r, c] for r, c in tgt if 0 <= r < rows and 0 <= c < cols
+         and np.isfinite(part.dist_m[r, c])], default=-1.0))
+    assert np.array_equal(part.dist_m[done], full.dist_m[done])
+
+
+def test_bounded_field_stops_early_and_skips_unreachable_targets() -> None:
+    """A target near the source stops the search early; one walled off from every source
+    (4-connected: a diagonal squeeze is not a way through) does not make it run to the end."""
+    cost = np.ones((40, 40), dtype=np.float32)
+    cost[:, 30] = np.inf
+    cost[20, 31] = np.inf
+    cost[19, 30] = 1.0  # a gap in the wall ...
+    cost[18, 31] = np.inf  # ... closed off beyond it except through a diagonal squeeze
+    cost[19, 32] = np.inf
+    cost[20, 32] = 1.0
+    src = np.array([[0, 0]])
+    full = distance_field(cost, 1.0, src)
+    part = distance_field(cost, 1.0, src, targets_rc=np.array([[2, 2], [30, 35]]))
+    assert part.dist_m[2, 2] == full.dist_m[2, 2]
+    assert np.isinf(full.dist_m[30, 35]) and np.isinf(part.dist_m[30, 35])
+    assert np.isfinite(part.dist_m).sum() < np.isfinite(full.dist_m).sum() // 4

@@ -64,9 +64,11 @@ def field_optimum(costmap: np.ndarray, obstacle: np.ndarray, mpp: float, starts_
                   goals_rc: np.ndarray, objective: Objective,
                   simplify_cost: np.ndarray | None = None) -> tuple[OptimizerResult, object]:
     """Best start (and the rim goal its least-cost path reaches). Returns the result and the
-    field. ``simplify_cost``: the costmap, when the waypoints must respect its costs."""
-    fld = distance_field(costmap, mpp, goals_rc)
+    field (exact at the starts and on their paths only). ``simplify_cost``: the costmap, when
+    the waypoints must respect its costs."""
     s = np.asarray(starts_rc, dtype=np.int64)
+    # Only the starts' values and their paths are read: the search may stop once they are final.
+    fld = distance_field(costmap, mpp, goals_rc, targets_rc=s)
     grid_d = fld.dist_m[s[:, 0], s[:, 1]].astype(np.float64)
     src = fld.source_index[s[:, 0], s[:, 1]]
     reach = np.isfinite(grid_d) & (src >= 0)

@@ -32,10 +32,12 @@ _HEAP_SLOTS = 1 << 16
 
 
 @nb.njit(cache=True)
-def _field_kernel(cost, rows, cols, mpp, dist, src_index, next_hop, hk, hn, size):
+def _field_kernel(cost, rows, cols, mpp, dist, src_index, next_hop, hk, hn, size, target, left):
     """Run Dijkstra over the padded flat costmap ``cost`` from a heap of ``size`` entries
     (``hk`` keys, ``hn`` unpadded flat cells), filling ``dist`` (metres), ``src_index`` and
     ``next_hop`` (flat index of the next cell toward the source, -1 at sources); all unpadded.
+    With ``left[0] > 0`` it stops once that many cells flagged in ``target`` (one byte per
+    unpadded cell) are final, clearing their flags; ``left[0] <= 0`` runs to the end.
     Returns the heap size left: 0 when done, > 0 when the heap is nearly full and the caller
     must grow it and call again (arrays are never reallocated in here; see ``_kernels``)."""
     width = cols + 2
@@ -52,6 +54,12 @@ def _field_kernel(cost, rows, cols, mpp, dist, src_index, next_hop, hk, hn, size
         # its latest (least) key equals dist; older copies are larger and skipped.
         if d > dist[q]:
             continue
+        if left[0] > 0 and target[q]:
+            # q is final (see ``distance_field``'s note on stopping early).
+            target[q] = 0
+            left[0] -= 1
+            if left[0] == 0:
+                return 0
         ur = q // cols
         uc = q - ur * cols
         p = (ur + 1) * width + uc + 1
@@ -105,13 +113,48 @@ class Field:
         return np.stack([flat // cols, flat % cols], axis=1)
 
 
-def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray) -> Field:
+def _reachable_targets(c: np.ndarray, src_flat: np.ndarray, targets_rc: np.ndarray) -> np.ndarray:
+    """Flat indices of the distinct ``targets_rc`` cells on the grid that some source in
+    ``src_flat`` can reach. Under the move model a diagonal move needs both orthogonal
+    neighbours passable, so it can always be replaced by two straight moves: the cells
+    reachable from a source are exactly its 4-connected component of passable cells."""
+    import cv2  # here, not at import: only the bounded search needs it
+
+    rows, cols = c.shape
+    t = np.asarray(targets_rc, dtype=np.int64).reshape(-1, 2)
+    on = (t[:, 0] >= 0) & (t[:, 0] < rows) & (t[:, 1] >= 0) & (t[:, 1] < cols)
+    t_flat = np.unique(t[on, 0] * cols + t[on, 1])
+    if src_flat.size == 0 or t_flat.size == 0:
+        return t_flat[:0]
+    _, lab = cv2.connectedComponents(np.isfinite(c).view(np.uint8), connectivity=4,
+                                     ltype=cv2.CV_32S)
+    lab = lab.ravel()
+    src_labels = np.unique(lab[src_flat])
+    # Label 0 is the impassable background; sources are passable, so it is never among them.
+    return t_flat[np.isin(lab[t_flat], src_labels)]
+
+
+def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray,
+                   targets_rc: np.ndarray | None = None) -> Field:
     """Multi-source Dijkstra from ``sources_rc`` ((k, 2) int (row, col)) over ``costmap``
     (float32 cost per metre, >= 1 or inf) with ``mpp`` metres per pixel.
 
     Sources off the grid or on impassable cells are ignored (nothing can reach them); they
     keep their row in ``sources_rc`` so ``source_index`` still refers to the caller's array.
     Where two sources are equally near, the one expanded first wins (deterministic).
+
+    ``targets_rc`` ((m, 2) int (row, col)), when given, lets the search stop once every target
+    a source can reach is final. The field is then exact (dist, source, next hop, the very
+    values the full search gives) at those targets and on their paths, not elsewhere. Why:
+    move costs are positive, so Dijkstra pops keys in nondecreasing order and a cell's values
+    are final when it is first popped with its own key: no later pop has a smaller key, so no
+    later relaxation can lower its ``dist`` (only a strictly smaller ``dist`` rewrites
+    ``src_index`` and ``next_hop``). Stopping after the last target's pop therefore changes no
+    target's values, and each cell on a target's path (next hops) has a strictly smaller
+    ``dist`` and was popped before it, so its values are final too. Ties resolve as in the
+    full run because the pops up to that point are the same pops in the same order.
+    Unreachable targets (another 4-connected component, see ``_reachable_targets``) are left
+    out of the count, or the search would run to the end waiting for them.
     """
     c = check_costmap(costmap, mpp)
     rows, cols = c.shape
@@ -141,9 +184,18 @@ def distance_field(costmap: np.ndarray, mpp: float, sources_rc: np.ndarray) -> F
     hn = np.zeros(cap, dtype=np.int32)
     hn[: cells.size] = cells
     size = cells.size
+    target = np.zeros(1, dtype=np.uint8)
+    left = np.zeros(1, dtype=np.int64)  # 0: run to the end
+    if targets_rc is not None:
+        t_flat = _reachable_targets(c, cells, targets_rc)
+        if t_flat.size == 0:
+            size = 0  # nothing to wait for: every target is unreachable (or there is none)
+        target = np.zeros(rows * cols, dtype=np.uint8)
+        target[t_flat] = 1
+        left[0] = t_flat.size
     while size > 0:
         size = _field_kernel(padded, np.int64(rows), np.int64(cols), np.float64(mpp), dist,
-                             src_index, next_hop, hk, hn, np.int64(size))
+                             src_index, next_hop, hk, hn, np.int64(size), target, left)
         if size > 0:  # rare: the heap filled up; double it and resume where it stopped
             hk = np.concatenate([hk, np.empty_like(hk)])
             hn = np.concatenate([hn, np.empty_like(hn)])
