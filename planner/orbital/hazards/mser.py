@@ -61,9 +61,11 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     is_dark = np.arange(n) < nd
     area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
     area[0] = 0.0
-    pr, pc = np.nonzero(parts)
-    pl = parts[pr, pc]
-    mean_in = (np.bincount(pl, weights=img8[pr, pc].astype(np.float64), minlength=n)
+    # Flat indices (row-major, the order np.nonzero gives: the same sums, bit for bit) are
+    # about twice as fast to find and gather with as (row, col) pairs.
+    flat = np.flatnonzero(parts)
+    pl = parts.ravel()[flat]
+    mean_in = (np.bincount(pl, weights=img8.ravel()[flat].astype(np.float64), minlength=n)
                / np.maximum(area, 1))
     # Ring: cells within ring_px of a part and in no part, per polarity (a dilated label
     # image gives a contested cell to the higher label: one image for both polarities would
@@ -86,7 +88,7 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     enclosed = (ring_n == 0) & (area > 0)
     if enclosed.any():
         back = background(img8.astype(np.float32), parts == 0, p.background_sigma_px)
-        level = np.bincount(pl, weights=back[pr, pc], minlength=n) / np.maximum(area, 1)
+        level = np.bincount(pl, weights=back.ravel()[flat], minlength=n) / np.maximum(area, 1)
         ring_mean = np.where(enclosed, level, ring_mean)
         ring_n = np.where(enclosed, 4.0 * np.pi * p.background_sigma_px**2, ring_n)
     contrast = np.where(is_dark, ring_mean - mean_in, mean_in - ring_mean)
@@ -150,12 +152,12 @@ def filter_parts(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, sigma: 
         # region of a nest creeps into the plain around a shadow; the trimmed-off cells are
         # plain, and the margin below grows the hazard back by a size-proportional amount.
         # On the part cells only (a tenth of the image): no image-sized float64 temporaries.
-        pr, pc = np.nonzero(parts)
-        pl = parts[pr, pc]
-        diff = t["ring_mean"][pl] - img8[pr, pc].astype(np.float64)
+        flat = np.flatnonzero(parts)
+        pl = parts.ravel()[flat]
+        diff = t["ring_mean"][pl] - img8.ravel()[flat].astype(np.float64)
         core = np.zeros(img8.shape, bool)
-        core[pr, pc] = np.where(is_dark[pl], diff, -diff) >= p.core_sigma * sigma
-        del pr, pc, pl, diff
+        core.ravel()[flat] = np.where(is_dark[pl], diff, -diff) >= p.core_sigma * sigma
+        del flat, pl, diff
         dark &= core
         bright &= core
         parts, is_dark, t = _part_table(img8, dark, bright, mpp, p)
