@@ -88,7 +88,13 @@ def hazard_features(hazards: HazardMap, georef: GeoRef) -> tuple[list[bytes],
         if 0 <= w < rows and 0 <= c < cols and labels[w, c]:
             kinds.setdefault(int(labels[w, c]), set()).add(str(r.kind))
     sx, sy = georef.pixel_size
-    geoms = [wkb_polygon([georef.px_to_map(ring) for ring in rings]) for rings in polys]
+    # Every ring through one px_to_map call (elementwise: the same coordinates), then split
+    # back: thousands of small calls were most of this function's time.
+    sizes = [len(ring) for rings in polys for ring in rings]
+    flat = (georef.px_to_map(np.concatenate([r for rings in polys for r in rings]))
+            if sizes else np.zeros((0, 2)))
+    mapped = iter(np.split(flat, np.cumsum(sizes)[:-1]))
+    geoms = [wkb_polygon([next(mapped) for _ in rings]) for rings in polys]
     cells = np.bincount(labels.ravel())[owners] if len(owners) else np.zeros(0, np.int64)
     return geoms, {"component": owners.astype(np.int32), "cells": cells.astype(np.int64),
                    "area_map_units2": cells * sx * sy,
