@@ -7,6 +7,7 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import cv2
+import numba
 import numpy as np
 
 from planner.orbital.hazards.params import HazardParams
@@ -43,6 +44,32 @@ def _disc(radius_px: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
 
 
+@numba.njit(cache=True)
+def _part_sums(parts, dring, bring, img, n, offset):  # pragma: no cover - compiled
+    """One pass over the flat label image ``parts``: per label the sum of ``img`` over its
+    cells, and the count and sum of ``img`` over its ring (free cells whose dilated dark
+    label ``dring``, or bright label ``bring`` plus ``offset``, is that label). The sums are
+    of integer grey levels, exact in float64 in any order: the same as bincount's."""
+    sum_in = np.zeros(n)
+    ring_n = np.zeros(n)
+    ring_sum = np.zeros(n)
+    for i in range(parts.size):
+        lab = parts[i]
+        v = np.float64(img[i])
+        if lab != 0:
+            sum_in[lab] += v
+            continue
+        d = np.int64(dring[i])
+        if d > 0:
+            ring_n[d] += 1.0
+            ring_sum[d] += v
+        b = np.int64(bring[i])
+        if b > 0:
+            ring_n[b + offset] += 1.0
+            ring_sum[b + offset] += v
+    return sum_in, ring_n, ring_sum
+
+
 def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: float,
                 p: HazardParams) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """Connected parts of each polarity on one label image (dark parts first) and their
@@ -61,24 +88,17 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     is_dark = np.arange(n) < nd
     area = stats[:, cv2.CC_STAT_AREA].astype(np.float64)
     area[0] = 0.0
-    # Flat indices (row-major, the order np.nonzero gives: the same sums, bit for bit) are
-    # about twice as fast to find and gather with as (row, col) pairs.
-    flat = np.flatnonzero(parts)
-    pl = parts.ravel()[flat]
-    mean_in = (np.bincount(pl, weights=img8.ravel()[flat].astype(np.float64), minlength=n)
-               / np.maximum(area, 1))
     # Ring: cells within ring_px of a part and in no part, per polarity (a dilated label
     # image gives a contested cell to the higher label: one image for both polarities would
-    # hand a shadow's ring to the lit wall beside it).
-    free = parts == 0
-    ring_n = np.zeros(n)
-    ring_sum = np.zeros(n)
-    for lab, offset in ((dlab, 0), (blab, nd - 1)):
-        ring = cv2.dilate(lab.astype(np.float32), _disc(p.ring_px)).astype(np.int32)
-        sel = free & (ring > 0)
-        rl = ring[sel] + offset
-        ring_n += np.bincount(rl, minlength=n)[:n]
-        ring_sum += np.bincount(rl, weights=img8[sel].astype(np.float64), minlength=n)[:n]
+    # hand a shadow's ring to the lit wall beside it). Labels through a float32 dilation
+    # (exact below 2**24 labels).
+    disc = _disc(p.ring_px)
+    dring = cv2.dilate(dlab.astype(np.float32), disc)
+    bring = cv2.dilate(blab.astype(np.float32), disc)
+    sum_in, ring_n, ring_sum = _part_sums(parts.ravel(), dring.ravel(), bring.ravel(),
+                                          np.ascontiguousarray(img8).ravel(), n, nd - 1)
+    del dring, bring
+    mean_in = sum_in / np.maximum(area, 1)
     ring_n[0] = ring_sum[0] = 0.0
     ring_mean = ring_sum / np.maximum(ring_n, 1)
     # A part wholly enclosed by other parts (a shadow-filled bowl inside its lit wall and
@@ -87,6 +107,8 @@ def _part_table(img8: np.ndarray, dark: np.ndarray, bright: np.ndarray, mpp: flo
     # 4 pi sigma^2 cells.
     enclosed = (ring_n == 0) & (area > 0)
     if enclosed.any():
+        flat = np.flatnonzero(parts)
+        pl = parts.ravel()[flat]
         back = background(img8.astype(np.float32), parts == 0, p.background_sigma_px)
         level = np.bincount(pl, weights=back.ravel()[flat], minlength=n) / np.maximum(area, 1)
         ring_mean = np.where(enclosed, level, ring_mean)
