@@ -62,8 +62,10 @@ def worker(mode: str, seeds: tuple[int, ...], draws: tuple[int, ...], cache: str
 def _child(argv: list[str], env: dict[str, str]) -> tuple[float, float, float, str]:
     """(wall s, CPU s, peak MB, stdout) of one child process (its own rusage: os.wait4)."""
     t0 = time.perf_counter()
+    # A neutral working directory: ``python -c`` puts it ahead of PYTHONPATH on sys.path, so
+    # started from a checkout the child would import that checkout, not the tree it times.
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
-                         text=True)
+                         text=True, cwd=tempfile.gettempdir())
     assert p.stdout is not None
     text = p.stdout.read()
     _, status, ru = os.wait4(p.pid, 0)
@@ -93,7 +95,7 @@ def warm_cache(cache: str, seeds: tuple[int, ...], env: dict[str, str]) -> float
 
 
 def campaign_part(args: argparse.Namespace, env: dict[str, str], cache: str) -> None:
-    base = [sys.executable, __file__, "--seeds", args.seeds, "--draws", args.draws,
+    base = [sys.executable, str(Path(__file__).resolve()), "--seeds", args.seeds, "--draws", args.draws,
             "--cache", cache]
     print(f"campaign tasks: default-size scene, seeds {args.seeds}, draws {args.draws}, "
           f"one worker process per mode")
