@@ -95,7 +95,8 @@ def warm_cache(cache: str, seeds: tuple[int, ...], env: dict[str, str]) -> float
 
 
 def campaign_part(args: argparse.Namespace, env: dict[str, str], cache: str) -> None:
-    base = [sys.executable, str(Path(__file__).resolve()), "--seeds", args.seeds, "--draws", args.draws,
+    base = [sys.executable, str(Path(__file__).resolve()), "--seeds", args.seeds,
+            "--draws", args.draws,
             "--cache", cache]
     print(f"campaign tasks: default-size scene, seeds {args.seeds}, draws {args.draws}, "
           f"one worker process per mode")
