@@ -14,9 +14,14 @@ import math
 import numpy as np
 import pytest
 
-from planner.onboard.footprint import Footprint
+from planner.onboard.footprint import Footprint, arc_pose
 from planner.onboard.local_map import LocalMap
-from planner.onboard.local_planner import LocalPlanner, LocalPlannerConfig
+from planner.onboard.local_planner import (
+    ESCAPE_TOL_RAD,
+    LocalPlanner,
+    LocalPlannerConfig,
+    escape_tilt_limit,
+)
 
 FP = Footprint(0.5, 0.48, 0.15, wheel_xy_m=(0.35, 0.42), wheel_radius_m=0.15)
 WHEELS = np.array([[0.35, 0.42], [0.35, -0.42], [-0.35, 0.42], [-0.35, -0.42]])
@@ -125,3 +130,45 @@ def test_the_route_ahead_is_checked_as_a_corridor():
     j, st2 = shut.check_corridor(poses)
     # the first pose whose footprint and margin (0.65 m ahead) reach the rocks (0.3 m radius)
     assert j >= 0 and st2 == "obstacle" and abs(poses[j, 0] - 2.0) <= 0.65 + 0.3 + 0.2
+
+
+def test_the_escape_limit_is_held_from_where_it_found_itself_over_the_limit():
+    """Under the limit there is no escape (not even the tolerance); over it, the limit is the
+    tilt then plus the tolerance, held while it stays over (nearer or further from the
+    limit), raised only where it stands over that, released back under the limit."""
+    lim, tol = math.radians(18.0), ESCAPE_TOL_RAD
+    assert escape_tilt_limit(lim, math.radians(17.3), None) == (lim, None)
+    assert escape_tilt_limit(lim, lim, None) == (lim, None)
+    over = math.radians(18.5)
+    got, held = escape_tilt_limit(lim, over, None)
+    assert got == held == pytest.approx(over + tol)
+    # Further in (within the held limit), the limit stays: no ratchet of tol a step.
+    assert escape_tilt_limit(lim, over + 0.5 * tol, held) == (held, held)
+    assert escape_tilt_limit(lim, over - 0.1 * tol, held) == (held, held)
+    # Over the held limit itself (a newer map reads it worse): re-anchored there.
+    assert escape_tilt_limit(lim, held + 0.01, held)[0] == pytest.approx(held + 0.01 + tol)
+    # Back under the limit: released.
+    assert escape_tilt_limit(lim, math.radians(17.0), held) == (lim, None)
+
+
+def test_driving_up_ground_that_steepens_stops_at_the_limit():
+    """Ground whose slope grows from 17.3 deg to the east (1.5 deg a metre): stepping along
+    what the check lets through, the rover stops where the predicted tilt reaches
+    tilt_max_deg (18). The limit recomputed each step as the tilt there plus the tolerance
+    was a ratchet of 2 deg a step: it drove on to the map's too-steep ground (20 deg)."""
+    a, b = math.radians(17.3), math.radians(1.5) / 2
+
+    def ramp(x, y):
+        return np.tan(a + b * x) * x
+
+    m = _map(ramp, ext=6.4)
+    lp = LocalPlanner(m, FP)
+    pose, worst = (-0.3, 0.0, 0.0), 0.0
+    for _ in range(80):
+        mot = lp.filter(*pose, 0.4, 0.0, False, 0.0, 0.5, 0.6, lambda p: -p[:, 0])
+        step = min(0.1, mot.clear_m)
+        if mot.v_m_s <= 0 or step <= 0:
+            break
+        pose = arc_pose(*pose, mot.kappa, step)
+        worst = max(worst, math.degrees(lp.predicted_tilt(*pose)))
+    assert 17.0 < worst <= 18.0 + 0.3

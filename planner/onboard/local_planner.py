@@ -20,7 +20,10 @@ and by the global cost-to-go from where it ends).
 
 Standing on too-steep ground already (``at``), the rover may drive over ground no steeper than
 that under it when it found itself there (plus the plane's scatter), to get off it; ground it
-has stood on is never too steep for it (the way back is drivable); standing
+has stood on is never too steep for it (the way back is drivable). Standing where the map
+predicts a body tilt over ``tilt_max_deg`` (``escape_tilt_limit``), likewise: motions may go
+on ground predicted no more tilted than it was when it found itself there, fixed until it is
+back under the limit (never raised from one control step to the next). Standing
 with an obstacle inside its margin already (``squeeze``), a smaller margin is, for motions that
 end clear of it with the full margin (out of the tight spot, never further in).
 
@@ -60,6 +63,32 @@ REVERSE_SPEED = 0.5  # backwards at this fraction of the arcs' speed (the rear p
 # Standing on too-steep ground, ground up to this much steeper than it was under the rover
 # when it found itself there is let through (the local plane's own scatter, ~1 deg).
 ESCAPE_TOL_RAD = 0.035
+
+
+def escape_tilt_limit(limit_rad: float, now_rad: float, held_rad: float | None
+                      ) -> tuple[float, float | None]:
+    """The body-tilt limit (rad) for motions from a pose the map predicts at ``now_rad``, and
+    the escape limit to hold from here (None: none). Under ``limit_rad``: the limit, nothing
+    held. Over it (it found itself there: the map changed under it, or it slid): ground
+    predicted no more tilted than then (plus the plane's scatter, ``ESCAPE_TOL_RAD``), held
+    while it stays over; raised only when it stands over the held limit itself (a pose the
+    check let through reads worse on a newer map), never because it is near it.
+
+    Recomputing ``now + ESCAPE_TOL_RAD`` every control step instead (as before) was a
+    ratchet: from any pose within the tolerance of the limit each step may go 2 deg more
+    tilted than the last. Measured in the held-out campaign (scene 71, sun 45, rock k 0.02):
+    the map predicted 17.3 deg (the truth geometry 15.7), the limit became 19.3, and in 5 s
+    of such steps the rover stood at 20.6 deg predicted (21.3 over the truth wheel contacts;
+    the map was within 1 deg of the truth there), with a 23 deg limit, and tilted to 25.0 deg
+    turning on it (the body's dynamics above the static tilt: median 2.2, at most 4.8 deg
+    over 20 deg)."""
+    if now_rad <= limit_rad:
+        return limit_rad, None
+    if held_rad is None or now_rad > held_rad:
+        held_rad = now_rad + ESCAPE_TOL_RAD
+    return held_rad, held_rad
+
+
 DEFAULT_KAPPAS = (0.0, 0.1, -0.1, 0.2, -0.2, 0.35, -0.35, 0.5, -0.5, 0.75, -0.75, 1.0, -1.0,
                   1.5, -1.5, 2.5, -2.5)
 
@@ -154,6 +183,7 @@ class LocalPlanner:
         self._wheels = np.ascontiguousarray(footprint.wheel_samples())
         self.tilt_max_rad = math.radians(cfg.tilt_max_deg)
         self._tilt = self.tilt_max_rad  # the limit now (raised to get off a tilted pose)
+        self._tilt_held: float | None = None  # the escape limit held (escape_tilt_limit)
         self._ground = np.zeros((local_map.n, local_map.n, 4))
         self._ground_key: tuple = ()
         self.counts = {"follow": 0, "arc": 0, "reverse": 0, "turn": 0, "blocked": 0,
@@ -186,9 +216,10 @@ class LocalPlanner:
 
     def _tilt_from(self, x: float, y: float, yaw: float) -> None:
         """Standing where the map predicts a tilt over the limit (it found itself there), a
-        motion may go on ground predicted no more tilted than that, to get off it."""
-        t0 = self.predicted_tilt(x, y, yaw)
-        self._tilt = max(self.tilt_max_rad, t0 + ESCAPE_TOL_RAD)
+        motion may go on ground predicted no more tilted than that, to get off it
+        (``escape_tilt_limit``)."""
+        self._tilt, self._tilt_held = escape_tilt_limit(
+            self.tilt_max_rad, self.predicted_tilt(x, y, yaw), self._tilt_held)
 
     def at(self, x: float, y: float) -> None:
         """The rover is at ``(x, y)``: where it already stands on too-steep ground (a steep
@@ -440,4 +471,4 @@ def _arc_ends(x: float, y: float, yaw: float, kappa: np.ndarray, s: np.ndarray) 
     return np.stack([ex, ey], axis=1)
 
 
-__all__ = ["CLEAR", "LocalPlanner", "LocalPlannerConfig", "Motion"]
+__all__ = ["CLEAR", "LocalPlanner", "LocalPlannerConfig", "Motion", "escape_tilt_limit"]
