@@ -18,8 +18,6 @@ replanner as its new goal.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from planner.core.frames import GridFrame
@@ -34,7 +32,7 @@ from planner.onboard.replanner import (
     polyline_length_m,
     simplify,
 )
-from planner.onboard.rover_map import RoverMap, disc_stencil
+from planner.onboard.rover_map import RoverMap, disc_stencil, segment_samples
 
 __all__ = ["Perception", "ReplanResult", "disc_stencil", "polyline_length_m", "simplify"]
 
@@ -163,10 +161,8 @@ class Perception:
         fp = self.footprint
         self.local.recentre((x_m, y_m))
         self.local.mark_traversed(x_m, y_m, yaw_rad, fp.half_length_m, fp.half_width_m)
-        a = np.array(self._stood if self._stood is not None else (x_m, y_m))
-        b = np.array((x_m, y_m))
-        n = max(math.ceil(4.0 * float(np.hypot(*(b - a))) / self.mpp), 1)  # quarter cells
-        xy = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        a = self._stood if self._stood is not None else (x_m, y_m)
+        xy = segment_samples(np.array(a), np.array((x_m, y_m)), self.mpp)
         self.planner.cells_changed(self.map.mark_driven(self.grid.xy_to_rc(xy)))
         self._stood = (x_m, y_m)
 

@@ -40,6 +40,14 @@ from planner.costmap import ArrayLayer, ObstacleLayer, compose
 ROUTE_SAMPLES_PER_CELL = 4.0
 
 
+def segment_samples(a_xy_m: np.ndarray, b_xy_m: np.ndarray, mpp: float) -> np.ndarray:
+    """Points ``(n + 1, 2)`` from ``a`` to ``b`` (m, both inclusive), ``ROUTE_SAMPLES_PER_CELL``
+    to a cell of ``mpp`` metres: every cell the segment crosses holds one."""
+    a, b = np.asarray(a_xy_m, dtype=np.float64), np.asarray(b_xy_m, dtype=np.float64)
+    n = max(math.ceil(ROUTE_SAMPLES_PER_CELL * float(np.hypot(*(b - a))) / mpp), 1)
+    return a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+
+
 def disc_stencil(radius_m: float, mpp: float) -> np.ndarray:
     """``(k, 2)`` int ``(drow, dcol)`` offsets of the cells whose centre is within
     ``radius_m`` of a cell centre (always including ``(0, 0)``)."""
@@ -63,8 +71,7 @@ def route_bias(frame: GridFrame, route_xy_m: np.ndarray | None, extra: float,
     p = np.asarray(route_xy_m, dtype=np.float64)
     on = np.zeros(frame.shape, dtype=np.uint8)
     for a, b in itertools.pairwise(p):
-        n = max(math.ceil(ROUTE_SAMPLES_PER_CELL * float(np.hypot(*(b - a))) / frame.mpp), 1)
-        rc = frame.xy_to_rc(a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a))
+        rc = frame.xy_to_rc(segment_samples(a, b, frame.mpp))
         rc = rc[frame.inside_rc(rc)]
         on[rc[:, 0], rc[:, 1]] = 1
     if not on.any():
@@ -241,15 +248,20 @@ class RoverMap:
             extra[rc[:, 0], rc[:, 1]] = np.float32(cost)
         return rc
 
-    def veto(self, cells_rc: np.ndarray) -> np.ndarray:
-        """Block cells ``(k, 2)`` the local planner found it cannot drive through (footprint
-        and terrain checked on the local map). Returns those newly blocked."""
+    def _new_cells(self, cells_rc: np.ndarray, already: np.ndarray) -> np.ndarray:
+        """The distinct cells of ``cells_rc`` ``(k, 2)`` on the grid where ``already`` (a bool
+        grid) is False, in row-major order."""
         rc = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
         rc = rc[self.frame.inside_rc(rc)]
         if len(rc) == 0:
             return rc
         rc = np.unique(rc, axis=0)
-        rc = rc[~self.blocked[rc[:, 0], rc[:, 1]]]
+        return rc[~already[rc[:, 0], rc[:, 1]]]
+
+    def veto(self, cells_rc: np.ndarray) -> np.ndarray:
+        """Block cells ``(k, 2)`` the local planner found it cannot drive through (footprint
+        and terrain checked on the local map). Returns those newly blocked."""
+        rc = self._new_cells(cells_rc, self.blocked)
         if len(rc) == 0:
             return rc
         self.epoch += 1
@@ -267,12 +279,7 @@ class RoverMap:
         out of the pocket was shut on the map that should lead out of it. Prior and veto cells
         stay blocked; the footprint check still judges every motion. Returns the cells whose
         cost fell."""
-        rc = np.asarray(cells_rc, dtype=np.int64).reshape(-1, 2)
-        rc = rc[self.frame.inside_rc(rc)]
-        if len(rc) == 0:
-            return rc
-        rc = np.unique(rc, axis=0)
-        rc = rc[~self.driven[rc[:, 0], rc[:, 1]]]
+        rc = self._new_cells(cells_rc, self.driven)
         if len(rc) == 0:
             return rc
         r, c = rc[:, 0], rc[:, 1]
